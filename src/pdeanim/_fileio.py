@@ -1,0 +1,93 @@
+"""Atomic, no-clobber output files.
+
+Every writer in pdeanim goes through :func:`atomic_output`: the data is written
+to a temporary file beside the target and renamed over it only once complete,
+so a crash or Ctrl-C never leaves a half-written output behind. An existing
+output is refused unless ``force`` is true.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from .errors import PdeanimError
+
+
+def check_writable(path, force: bool = False) -> Path:
+    """Return ``path`` as a Path, refusing to clobber an existing file without ``force``."""
+    path = Path(path)
+    if path.exists() and not force:
+        raise PdeanimError(f"{path}: already exists; pass --force (force=True) to overwrite it")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.exists():
+        parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+@contextlib.contextmanager
+def atomic_output(path, force: bool = False, mode: str = "wb"):
+    """Context manager yielding a file object; the file appears at ``path`` only on success.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> d = tempfile.mkdtemp()
+    >>> with atomic_output(os.path.join(d, "a.txt"), mode="w") as f:
+    ...     _ = f.write("hello")
+    >>> open(os.path.join(d, "a.txt")).read()
+    'hello'
+    """
+    path = check_writable(path, force)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode) as f:
+            yield f
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_path(path, force: bool = False):
+    """Yield a temporary path to write to (for libraries that want a file name).
+
+    The temporary file keeps the target's suffix, so format detection by
+    extension still works; it is renamed to ``path`` on success.
+    """
+    path = check_writable(path, force)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_directory(path, force: bool = False):
+    """Yield a temporary directory that replaces ``path`` (a folder output) on success."""
+    path = Path(path)
+    if path.exists() and not force:
+        raise PdeanimError(f"{path}: already exists; pass --force (force=True) to overwrite it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        yield tmp
+        if path.exists():
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+        os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
