@@ -1,0 +1,41 @@
+"""Argument helpers shared by the sub-commands (no heavy imports here)."""
+
+from __future__ import annotations
+
+import argparse
+import re
+
+
+def grid(text: str) -> tuple[int, int]:
+    """Parse ``NUxNV`` (e.g. ``41x41``) into two ints >= 3."""
+    m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"grid must look like 41x41 (NU x NV), got {text!r}")
+    nu, nv = int(m.group(1)), int(m.group(2))
+    if nu < 3 or nv < 4:
+        raise argparse.ArgumentTypeError(f"grid needs NU >= 3 and NV >= 4, got {text!r}")
+    return nu, nv
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def add_force(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
