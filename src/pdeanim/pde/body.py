@@ -178,7 +178,7 @@ class PDEBody:
 
     patches: list
     chain: np.ndarray
-    order: int = 4
+    half_order: int = 2
     smoothing: float = 1.0
     scale: object = None
     modes: int | None = None
@@ -204,6 +204,11 @@ class PDEBody:
     @property
     def n_patches(self) -> int:
         return len(self.patches)
+
+    @property
+    def order(self) -> int:
+        """The PDE's order, 4 or 6."""
+        return 2 * self.half_order
 
     @property
     def K(self) -> int:
@@ -294,7 +299,7 @@ class PDEBody:
         key = tuple(int(g) for g in grid)
         if key not in self._solvers:
             u, v = grid_params(key)
-            self._solvers[key] = PatchSolver(self.order, self.smoothing, self.modes, self.K, u, v, self.remainder)
+            self._solvers[key] = PatchSolver(self.half_order, self.smoothing, self.modes, self.K, u, v, self.remainder)
         return self._solvers[key]
 
     def grid(self, grid=(41, 41)) -> list:
@@ -305,7 +310,7 @@ class PDEBody:
     def grid_from_curves(self, chain, grid=(41, 41)) -> list:
         """Per-patch grids for moved chain curves (C, K, 3) with this body's settings (no rebuild)."""
         solver = self.solver(grid)
-        return [solver.solve_curves(c, self.scale) for c in chain_curves(np.asarray(chain, float), self.order)]
+        return [solver.solve_curves(c, self.scale) for c in chain_curves(np.asarray(chain, float), self.half_order)]
 
     def stacked_grid(self, grid=(41, 41), grids=None) -> np.ndarray:
         """The chain as one grid (p (nu − 1) + 1, nv − 1, 3); shared rows appear once."""
