@@ -324,3 +324,141 @@ def test_skin_errors(tmp_path, change, message):
     with pytest.raises(PdeanimError, match=message):
         G.write_skinned_glb(tmp_path / "bad.glb", **rig)
     assert list(tmp_path.iterdir()) == []
+
+
+# --------------------------------------------------------------------------- Skeleton adapter
+
+def _chain_skeleton():
+    from types import SimpleNamespace
+
+    return SimpleNamespace(names=["hips", "spine", "chest", "head"], parents=np.array([-1, 0, 1, 2]),
+                           offsets=np.array([[0.0, 0.0, 0.0], [0, 0.5, 0], [0, 0.5, 0], [0, 0.5, 0]]))
+
+
+def _skeleton_motion(F=6):
+    ph = 2 * np.pi * np.arange(F) / F
+    e = np.stack([0.5 * np.sin(ph[:, None] + np.arange(4)), 0.2 * np.cos(ph)[:, None] * np.ones(4),
+                  0.1 * np.sin(2 * ph)[:, None] * np.ones(4)], -1)
+    R = Rotation.from_euler("zxy", e.reshape(-1, 3)).as_matrix().reshape(F, 4, 3, 3)
+    root = np.stack([0.05 * np.sin(ph), 0.9 + 0.02 * np.cos(2 * ph), 0.1 * np.sin(ph)], -1)
+    return R, root
+
+
+@pytest.mark.parametrize("as_quat", [False, True])
+def test_skeleton_adapter_matches_fk_convention(tmp_path, as_quat):
+    rig = _bar_rig()
+    sk = _chain_skeleton()
+    R, root = _skeleton_motion()
+    rotations = R
+    if as_quat:  # the motion module's (w, x, y, z) order
+        rotations = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(6, 4, 4)[..., [3, 0, 1, 2]]
+    path = G.write_skeleton_glb(tmp_path / "sk.glb", sk, rig["vertices"], rig["faces"], rig["skin_joints"],
+                                rig["skin_weights"], rotations, root, fps=30.0)
+    frames, _, _ = G.read_glb_animation(path)
+    # Skeleton.fk: G_root = [R_root, offset_root + root_translation]; rest = all identity rotations
+    w = rig["skin_weights"] / rig["skin_weights"].sum(1, keepdims=True)
+    hom = np.c_[rig["vertices"], np.ones(len(rig["vertices"]))]
+    rest = np.eye(4)[None].repeat(4, 0)
+    rest[:, :3, 3] = np.cumsum(sk.offsets, axis=0)
+    for k in range(6):
+        Gk = []
+        for j, p in enumerate(sk.parents):
+            L = np.eye(4)
+            L[:3, :3] = R[k, j]
+            L[:3, 3] = sk.offsets[j] + (root[k] if j == 0 else 0)
+            Gk.append(L if p < 0 else Gk[p] @ L)
+        M = np.array(Gk) @ np.linalg.inv(rest)
+        expect = sum(w[:, c, None] * np.einsum("vab,vb->va", M[rig["skin_joints"][:, c]], hom)[:, :3]
+                     for c in range(4))
+        assert np.abs(frames[k] - expect).max() < 1e-5
+    assert np.abs(frames[6] - frames[0]).max() < 1e-6
+
+
+def test_skeleton_adapter_with_motion_skeleton(tmp_path):
+    sk_mod = pytest.importorskip("pdeanim.motion.skeleton", reason="pdeanim.motion.skeleton not available")
+    sk = sk_mod.Skeleton(**{k: getattr(_chain_skeleton(), k) for k in ("names", "parents", "offsets")})
+    rig = _bar_rig()
+    R, root = _skeleton_motion()
+    path = G.write_skeleton_glb(tmp_path / "sk.glb", sk, rig["vertices"], rig["faces"], rig["skin_joints"],
+                                rig["skin_weights"], R, root)
+    g = pygltflib.GLTF2().load(str(path))
+    frames, _, _ = G.read_glb_animation(path)
+    # the glTF joint nodes, evaluated by the reader, must sit where Skeleton.fk puts the joints:
+    # check through a vertex rigidly bound to each joint's origin
+    joints = sk.positions(R, root)
+    verts = np.asarray(sk.rest_positions())
+    one = np.zeros((4, 4), int)
+    one[:, 0] = np.arange(4)
+    w = np.zeros((4, 4))
+    w[:, 0] = 1
+    p2 = G.write_skeleton_glb(tmp_path / "pts.glb", sk, verts, [[0, 1, 2], [1, 2, 3]], one, w, R, root)
+    f2, _, _ = G.read_glb_animation(p2)
+    np.testing.assert_allclose(f2[:6], joints, atol=1e-5)
+    assert len(g.skins[0].joints) == 4 and frames.shape[0] == 7
+    report = G.validate(path)
+    if report is not None:
+        _assert_clean(report)
+
+
+def test_human_skeleton_glb_is_validator_clean(tmp_path, validator):
+    sk_mod = pytest.importorskip("pdeanim.motion.skeleton", reason="pdeanim.motion.skeleton not available")
+    sk = sk_mod.human_skeleton()
+    J = sk.n_joints
+    rest = sk.rest_positions()
+    rng = np.random.default_rng(5)
+    verts = np.repeat(rest, 3, axis=0) + 0.02 * rng.standard_normal((3 * J, 3))
+    faces = np.arange(3 * J).reshape(J, 3)
+    sj = np.zeros((3 * J, 4), int)
+    sj[:, 0] = np.repeat(np.arange(J), 3)
+    sj[:, 1] = sk.parents[sj[:, 0]].clip(0)
+    sw = np.zeros((3 * J, 4))
+    sw[:, 0], sw[:, 1] = 0.7, 0.3
+    sw[sj[:, 0] == 0, 1] = 0  # the root's parent slot (-1 clipped to 0) must not repeat joint 0
+    F = 8
+    ph = 2 * np.pi * np.arange(F) / F
+    rotvec = 0.3 * np.sin(ph[:, None, None] + np.arange(J)[None, :, None]) * np.array([1.0, 0.2, 0.1])
+    R = Rotation.from_rotvec(rotvec.reshape(-1, 3)).as_matrix().reshape(F, J, 3, 3)
+    path = G.write_skeleton_glb(tmp_path / "human.glb", sk, verts, faces, sj, sw, R, np.zeros((F, 3)))
+    _assert_clean(validator(path))
+
+
+def test_skeleton_adapter_errors(tmp_path):
+    rig = _bar_rig()
+    sk = _chain_skeleton()
+    with pytest.raises(PdeanimError, match=r"rotations must have shape \(F, 4, 3, 3\) or \(F, 4, 4\)"):
+        G.write_skeleton_glb(tmp_path / "x.glb", sk, rig["vertices"], rig["faces"], rig["skin_joints"],
+                             rig["skin_weights"], np.zeros((6, 3, 3, 3)))
+    R, root = _skeleton_motion()
+    with pytest.raises(PdeanimError, match=r"root_translation must have shape \(6, 3\)"):
+        G.write_skeleton_glb(tmp_path / "x.glb", sk, rig["vertices"], rig["faces"], rig["skin_joints"],
+                             rig["skin_weights"], R, root[:2])
+
+
+# --------------------------------------------------------------------------- load as Animation
+
+def test_load_glb_animation_morph_and_skin(tmp_path):
+    anim = swim(6, fps=12.0)
+    back = G.load_glb_animation(G.write_morph_glb(tmp_path / "a.glb", anim))
+    assert back.n_frames == 6 and back.fps == 12.0 and back.name == "swim"
+    assert np.abs(back.frames - anim.frames).max() < 1e-6
+    assert back.metadata["species"] == "eel"
+    assert np.abs(back.spine - anim.spine).max() <= 5e-7
+    rig = _bar_rig()
+    skin = G.load_glb_animation(G.write_skinned_glb(tmp_path / "s.glb", **rig))
+    assert skin.n_frames == 6 and skin.fps == 24.0 and skin.spine is None
+
+
+def test_load_glb_animation_uneven_keys(tmp_path):
+    path = G.write_morph_glb(tmp_path / "a.glb", swim(4))
+    js, blob = _glb_json(path)
+    acc = js["accessors"][js["animations"][0]["samplers"][0]["input"]]
+    view = js["bufferViews"][acc["bufferView"]]
+    times = np.array([0, 0.01, 0.1, 0.12, 0.3], np.float32)
+    blob = bytearray(blob)
+    blob[view["byteOffset"]:view["byteOffset"] + 20] = times.tobytes()
+    acc["max"] = [float(times[-1])]
+    bad = tmp_path / "uneven.glb"
+    bad.write_bytes(G._glb_bytes(js, bytes(blob)))
+    np.testing.assert_allclose(G.read_glb_animation(bad)[2], times)
+    with pytest.raises(PdeanimError, match="not evenly spaced"):
+        G.load_glb_animation(bad)

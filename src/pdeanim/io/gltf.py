@@ -39,7 +39,9 @@ from ..errors import PdeanimError
 __all__ = [
     "write_morph_glb",
     "write_skinned_glb",
+    "write_skeleton_glb",
     "read_glb_animation",
+    "load_glb_animation",
     "vertex_normals",
     "validate",
     "validator_available",
@@ -542,6 +544,51 @@ def write_skinned_glb(path, vertices, faces, joint_names, joint_parents, rest_tr
     return _finish(path, gltf, b, force)
 
 
+def write_skeleton_glb(path, skeleton, vertices, faces, skin_joints, skin_weights, rotations,
+                       root_translation=None, fps: float = 24.0, force: bool = False,
+                       extras: dict | None = None, name: str = "cycle", normals: bool = True,
+                       metadata: dict | None = None, spine=None) -> Path:
+    """:func:`write_skinned_glb` for a :class:`pdeanim.motion.skeleton.Skeleton`-like rig.
+
+    Takes the motion module's conventions and converts them to glTF's.
+
+    Parameters
+    ----------
+    skeleton : object with ``names`` (J), ``parents`` (J,) and ``offsets`` (J, 3)
+        The rest pose is "every local rotation = identity", joints at their offsets.
+    vertices, faces, skin_joints, skin_weights
+        As for :func:`write_skinned_glb` (vertices in the skeleton's rest pose).
+    rotations : (F, J, 3, 3) matrices or (F, J, 4) quaternions **(w, x, y, z)**
+        Local joint rotations per frame (the Skeleton's order, not glTF's).
+    root_translation : (F, 3), optional
+        **Added** to the root's rest offset, as in ``Skeleton.fk``. Default zero.
+    fps, force, extras, name, normals, metadata, spine
+        As for :func:`write_skinned_glb`.
+    """
+    from scipy.spatial.transform import Rotation
+
+    names = list(skeleton.names)
+    J = len(names)
+    offsets = np.asarray(skeleton.offsets, dtype=float)
+    rot = np.asarray(rotations, dtype=float)
+    if rot.ndim == 4 and rot.shape[1:] == (J, 3, 3):
+        F = rot.shape[0]
+        q = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_quat().reshape(F, J, 4)  # x, y, z, w
+    elif rot.ndim == 3 and rot.shape[1:] == (J, 4):
+        F = rot.shape[0]
+        q = rot[..., [1, 2, 3, 0]]  # (w, x, y, z) -> glTF (x, y, z, w)
+    else:
+        raise PdeanimError(f"{path}: rotations must have shape (F, {J}, 3, 3) or (F, {J}, 4) (w, x, y, z), "
+                           f"got {rot.shape}")
+    root = np.zeros((F, 3)) if root_translation is None else np.asarray(root_translation, dtype=float)
+    if root.shape != (F, 3):
+        raise PdeanimError(f"{path}: root_translation must have shape ({F}, 3), got {root.shape}")
+    rest_r = np.tile([0.0, 0.0, 0.0, 1.0], (J, 1))
+    return write_skinned_glb(path, vertices, faces, names, skeleton.parents, offsets, rest_r, skin_joints,
+                             skin_weights, q, offsets[0] + root, fps, force=force, extras=extras, name=name,
+                             normals=normals, metadata=metadata, spine=spine)
+
+
 # --------------------------------------------------------------------------- reader
 
 def _load_gltf(path):
@@ -782,6 +829,41 @@ def read_glb_animation(path, animation: int = 0):
     else:
         frames = np.einsum("kab,kvb->kva", world[:, node_index, :3, :], hom)
     return frames, faces, times
+
+
+def load_glb_animation(path, animation: int = 0):
+    """Read a looping glTF animation back as an :class:`~pdeanim.animation.Animation`.
+
+    The frames are those of :func:`read_glb_animation` without the closing key (when the
+    last key repeats the first, as pdeanim files do). ``fps``, ``metadata`` and ``spine``
+    come from ``scenes[0].extras.pdeanim`` when present; otherwise fps = 1 / (first key
+    interval). Keys must be evenly spaced (an Animation is sampled uniformly).
+
+    Returns
+    -------
+    pdeanim.animation.Animation
+    """
+    from ..animation import Animation
+
+    frames, faces, times = read_glb_animation(path, animation)
+    gltf, _ = _load_gltf(path)
+    extras = (gltf.scenes[gltf.scene or 0].extras if gltf.scenes else None) or {}
+    info = extras.get("pdeanim", {}) if isinstance(extras, dict) else {}
+    if len(times) >= 2:
+        steps = np.diff(times)
+        if np.ptp(steps) > 1e-4 * steps.mean():
+            raise PdeanimError(f"{path}: key times are not evenly spaced ({steps.min():.6g}..{steps.max():.6g} s); "
+                               "resample it at a fixed frame rate first")
+        scale = max(np.abs(frames).max(), 1e-12)
+        if np.abs(frames[-1] - frames[0]).max() <= 1e-5 * scale:
+            frames = frames[:-1]  # the closing key at T
+    fps = float(info.get("fps") or (1.0 / np.diff(times)[0] if len(times) >= 2 else 24.0))
+    spine = info.get("spine")
+    spine = np.asarray(spine, dtype=float) if spine is not None else None
+    if spine is not None and (spine.ndim != 3 or len(spine) != len(frames)):
+        spine = None
+    name = gltf.animations[animation].name or Path(path).stem
+    return Animation(frames, faces, fps, spine, dict(info.get("metadata") or {}), name)
 
 
 # --------------------------------------------------------------------------- validator
