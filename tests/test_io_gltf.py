@@ -462,3 +462,73 @@ def test_load_glb_animation_uneven_keys(tmp_path):
     np.testing.assert_allclose(G.read_glb_animation(bad)[2], times)
     with pytest.raises(PdeanimError, match="not evenly spaced"):
         G.load_glb_animation(bad)
+
+
+# --------------------------------------------------------------------------- reader on files others write
+
+def test_reader_applies_node_hierarchy_transforms(tmp_path, validator):
+    anim = swim(4)
+    path = G.write_morph_glb(tmp_path / "a.glb", anim)
+    js, blob = _glb_json(path)
+    q = Rotation.from_euler("y", 0.7).as_quat()
+    js["nodes"].append({"name": "parent", "children": [0], "translation": [1.0, 2.0, 3.0],
+                        "rotation": [float(x) for x in q], "scale": [2.0, 2.0, 2.0]})
+    js["scenes"][0]["nodes"] = [1]
+    moved = tmp_path / "moved.glb"
+    moved.write_bytes(G._glb_bytes(js, blob))
+    _assert_clean(validator(moved))
+    frames, _, _ = G.read_glb_animation(moved)
+    expect = 2.0 * Rotation.from_quat(q).apply(anim.frames.reshape(-1, 3)).reshape(anim.frames.shape) + [1, 2, 3]
+    assert np.abs(frames[:4] - expect).max() < 1e-5
+
+
+def test_reader_handles_interleaved_and_sparse_accessors(tmp_path, validator):
+    # a hand-built file in the style of other exporters: interleaved POSITION+NORMAL
+    # (byteStride 24), a sparse morph target, and a STEP sampler
+    base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], np.float32)
+    nrm = np.tile(np.array([0, 0, 1], np.float32), (4, 1))
+    inter = np.concatenate([base, nrm], axis=1).tobytes()
+    idx = np.array([0, 1, 2, 2, 1, 3], np.uint32).tobytes()
+    sp_idx = np.array([3], np.uint32).tobytes()
+    sp_val = np.array([[0, 0, 0.5]], np.float32).tobytes()
+    times = np.array([0, 1], np.float32).tobytes()
+    w = np.array([0, 1], np.float32).tobytes()
+    blob = inter + idx + sp_idx + sp_val + times + w
+    o = np.cumsum([0, len(inter), len(idx), len(sp_idx), len(sp_val), len(times)])
+    js = {
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2,
+                                    "targets": [{"POSITION": 3}]}]}],
+        "buffers": [{"byteLength": len(blob)}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": int(o[0]), "byteLength": len(inter), "byteStride": 24, "target": 34962},
+            {"buffer": 0, "byteOffset": int(o[1]), "byteLength": len(idx), "target": 34963},
+            {"buffer": 0, "byteOffset": int(o[2]), "byteLength": len(sp_idx)},
+            {"buffer": 0, "byteOffset": int(o[3]), "byteLength": len(sp_val)},
+            {"buffer": 0, "byteOffset": int(o[4]), "byteLength": len(times)},
+            {"buffer": 0, "byteOffset": int(o[5]), "byteLength": len(w)},
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
+             "min": [0, 0, 0], "max": [1, 1, 0]},
+            {"bufferView": 0, "byteOffset": 12, "componentType": 5126, "count": 4, "type": "VEC3"},
+            {"bufferView": 1, "componentType": 5125, "count": 6, "type": "SCALAR"},
+            {"componentType": 5126, "count": 4, "type": "VEC3", "min": [0, 0, 0], "max": [0, 0, 0.5],
+             "sparse": {"count": 1, "indices": {"bufferView": 2, "componentType": 5125},
+                        "values": {"bufferView": 3}}},
+            {"bufferView": 4, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0], "max": [1]},
+            {"bufferView": 5, "componentType": 5126, "count": 2, "type": "SCALAR"},
+        ],
+        "animations": [{"samplers": [{"input": 4, "output": 5, "interpolation": "STEP"}],
+                        "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}],
+    }
+    path = tmp_path / "other.glb"
+    path.write_bytes(G._glb_bytes(js, blob))
+    report = validator(path)
+    assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
+    frames, faces, times = G.read_glb_animation(path)
+    np.testing.assert_array_equal(times, [0, 1])
+    np.testing.assert_array_equal(frames[0], base)
+    np.testing.assert_array_equal(frames[1], base + np.array([[0, 0, 0]] * 3 + [[0, 0, 0.5]]))
+    np.testing.assert_array_equal(faces, [[0, 1, 2], [2, 1, 3]])
