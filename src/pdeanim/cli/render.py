@@ -1,0 +1,114 @@
+"""``pdeanim render IN -o preview.{mp4,gif,png}``: a preview of an animation.
+
+IN is a pdeanim ``.npz`` (``pdeanim swim/walk ... -o x.npz``) or a ``.glb``
+(when :func:`pdeanim.io.gltf.read_glb_animation` is available). ``.mp4`` and
+``.gif`` hold the F stored frames and loop seamlessly; ``.png`` is a filmstrip
+of frames 1, 6, 12, 18, 24 (the paper's Figs. 13-15).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ._common import add_force, positive_int
+
+VIEWS = ("side", "top", "three_quarter")
+BACKENDS = ("numpy", "vtk")
+OUTPUTS = (".mp4", ".gif", ".png")
+INPUTS = (".npz", ".glb")
+
+
+def _frame_list(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(x) for x in text.replace(" ", "").split(",") if x)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected frame numbers like 1,6,12,18,24, got {text!r}") from None
+    if not values or min(values) < 0:
+        raise argparse.ArgumentTypeError(f"expected frame numbers >= 0 like 1,6,12,18,24, got {text!r}")
+    return values
+
+
+def add_parser(sub, name, help_text):
+    p = sub.add_parser(
+        name, help=help_text,
+        description="Render a pdeanim animation (.npz, or .glb) to a seamless looping .mp4 or .gif, "
+                    "or a .png filmstrip of selected frames. The camera frames the whole cycle and stays still.")
+    p.add_argument("input", metavar="IN", help="animation file: .npz written by pdeanim, or .glb")
+    p.add_argument("-o", "--output", required=True, metavar="OUT",
+                   help="preview file: .mp4 (H.264), .gif (looping) or .png (filmstrip)")
+    p.add_argument("--width", type=positive_int, default=640, help="frame width in pixels (default 640)")
+    p.add_argument("--height", type=positive_int, default=480, help="frame height in pixels (default 480)")
+    p.add_argument("--view", default="three_quarter", choices=VIEWS,
+                   help="camera direction (default three_quarter; top shows a fish's lateral undulation)")
+    p.add_argument("--backend", default="numpy", choices=BACKENDS,
+                   help="numpy software rasteriser (default) or pyvista/VTK (needs pyvista)")
+    p.add_argument("--fps", type=float, default=None, help="playback rate (default: the animation's own)")
+    p.add_argument("--supersample", type=positive_int, default=1,
+                   help="anti-aliasing factor (2 = 4 samples per pixel; slower)")
+    p.add_argument("--frames", type=_frame_list, default=(1, 6, 12, 18, 24),
+                   help="filmstrip frame numbers for .png (default 1,6,12,18,24; frame F is the closing frame = 0)")
+    p.add_argument("--no-spine", action="store_true", help="do not draw the spine in red")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    add_force(p)
+    return p
+
+
+def _load(path):
+    from pathlib import Path
+
+    from pdeanim.animation import Animation
+    from pdeanim.errors import PdeanimError
+
+    ext = Path(path).suffix.lower()
+    if ext == ".npz":
+        from pdeanim.io.npz import load_animation
+
+        return load_animation(path)
+    if ext == ".glb":
+        if not Path(path).exists():
+            raise PdeanimError(f"{path}: no such file")
+        try:
+            from pdeanim.io.gltf import read_glb_animation
+        except ImportError:
+            raise PdeanimError(f"{path}: reading .glb needs pdeanim.io.gltf.read_glb_animation, which this "
+                               "installation does not have; render the .npz written alongside it instead") from None
+        result = read_glb_animation(path)
+        if isinstance(result, (tuple, list)):
+            result = next((r for r in result if isinstance(r, Animation)), result)
+        if not isinstance(result, Animation):
+            raise PdeanimError(f"{path}: read_glb_animation returned {type(result).__name__}, not an Animation")
+        return result
+    raise PdeanimError(f"{path}: unknown input extension {ext or '(none)'!r}; valid: {', '.join(INPUTS)}")
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from pdeanim.errors import PdeanimError
+
+    out = Path(args.output)
+    if out.suffix.lower() not in OUTPUTS:
+        raise PdeanimError(f"{out}: unknown output extension {out.suffix or '(none)'!r}; "
+                           f"valid: {', '.join(OUTPUTS)}")
+    if out.exists() and not args.force:
+        raise PdeanimError(f"{out}: already exists; pass --force to overwrite it")
+    if args.fps is not None and not (args.fps > 0 and args.fps < float("inf")):
+        raise PdeanimError(f"--fps must be a positive number, got {args.fps}")
+    anim = _load(args.input)
+
+    from pdeanim.render.video import render_animation
+
+    if out.suffix.lower() == ".png":
+        from pdeanim.render.plots import filmstrip
+
+        filmstrip(anim, out, frames=args.frames, view=args.view, force=args.force, backend=args.backend,
+                  spine=not args.no_spine, width=min(args.width, 400), height=min(args.height, 300),
+                  supersample=max(args.supersample, 2))
+        print(f"wrote {out} (filmstrip of frames {', '.join(map(str, args.frames))} of {anim.n_frames})")
+        return 0
+    render_animation(anim, out, force=args.force, width=args.width, height=args.height, view=args.view,
+                     backend=args.backend, spine=not args.no_spine, fps=args.fps, supersample=args.supersample,
+                     quiet=args.quiet)
+    print(f"wrote {out} ({anim.n_frames} frames, {args.width}x{args.height}, "
+          f"{anim.fps if args.fps is None else args.fps:g} fps, loops seamlessly)")
+    return 0

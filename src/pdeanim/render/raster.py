@@ -1,0 +1,715 @@
+"""A small, dependency-free software rasteriser in vectorised numpy.
+
+It draws shaded triangle meshes (several at once, each its own colour) with a
+perspective camera, a z-buffer, smooth per-vertex normals and Lambert +
+Blinn-Phong lighting, and overlays polylines (a spine, boundary curves) with or
+without a depth test. It is the default renderer of previews and figures; it
+needs nothing but numpy and gives the same pixels on every machine.
+
+How it stays fast without a compiled kernel
+-------------------------------------------
+Python loops over triangles are far too slow for 20k triangles, so every step
+works on flat arrays:
+
+1. *Coverage.* Each triangle's bounding box is clipped to the pixel centres it
+   can cover; all boxes are flattened into one list of candidate pixels
+   (``np.repeat`` + a running offset, so no padding is wasted on small
+   triangles) and tested against the three edge functions at once.
+2. *Visibility.* Each covered sample gets an integer key ``depth << bits | id``;
+   ``np.minimum.at`` keeps the nearest per pixel, so the z-buffer also says
+   which triangle won.
+3. *Deferred shading.* Normals, positions and colours are interpolated
+   (perspective-correct) and lit once per visible pixel, not per sample.
+
+Coordinates: right-handed, Y up (``docs/conventions.md``). The camera looks
+from ``eye`` to ``target``; in camera space x is right, y up and the camera
+looks down -z (OpenGL's convention). Pixel (row i, column j) covers
+``[j, j+1) x [i, i+1)`` and is sampled at its centre.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import PdeanimError
+
+__all__ = [
+    "Camera",
+    "Polyline",
+    "look_at",
+    "fit_camera",
+    "vertex_normals",
+    "render",
+    "render_vtk",
+    "VIEWS",
+    "DEFAULT_COLOR",
+    "DEFAULT_LIGHTS",
+]
+
+VIEWS = ("side", "top", "three_quarter")
+
+#: A light blue-grey that reads well on white.
+DEFAULT_COLOR = (0.55, 0.66, 0.82)
+
+#: (direction towards the light in camera space: x right, y up, z to the viewer; intensity)
+DEFAULT_LIGHTS = (((-0.45, 0.65, 1.0), 0.80), ((0.7, -0.25, 0.5), 0.25))
+
+# Most candidate samples held at once (memory ~ 100 bytes per sample).
+_CHUNK = 1 << 21
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _rgb(color, name="color") -> np.ndarray:
+    """Parse a colour: (r, g, b) floats in [0, 1], ints in [0, 255] or ``"#rrggbb"``."""
+    if isinstance(color, str):
+        text = color.strip().lstrip("#")
+        if len(text) != 6:
+            raise PdeanimError(f"{name}: expected '#rrggbb' or an (r, g, b) triple, got {color!r}")
+        try:
+            return np.array([int(text[i:i + 2], 16) for i in (0, 2, 4)], float) / 255.0
+        except ValueError:
+            raise PdeanimError(f"{name}: expected '#rrggbb' or an (r, g, b) triple, got {color!r}") from None
+    arr = np.asarray(color, dtype=float)
+    if arr.shape[-1:] != (3,) or not np.all(np.isfinite(arr)) or arr.min() < 0:
+        raise PdeanimError(f"{name}: expected an (r, g, b) triple of numbers >= 0, got {color!r}")
+    integer = np.issubdtype(np.asarray(color).dtype, np.integer) or arr.max() > 1.0
+    return arr / 255.0 if integer else arr
+
+
+def _unit(v, name="vector") -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    n = np.linalg.norm(v)
+    if v.shape != (3,) or not np.isfinite(n) or n < 1e-12:
+        raise PdeanimError(f"{name}: expected a non-zero 3-vector, got {v.tolist()}")
+    return v / n
+
+
+def _points(vertices, name) -> np.ndarray:
+    v = np.asarray(vertices, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise PdeanimError(f"{name}: vertices must have shape (V, 3), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise PdeanimError(f"{name}: vertices contain NaN or inf")
+    return v
+
+
+def _faces(faces, n_vertices, name) -> np.ndarray:
+    f = np.asarray(faces)
+    if f.size == 0:
+        return np.zeros((0, 3), np.int64)
+    if f.ndim != 2 or f.shape[1] != 3 or not np.issubdtype(f.dtype, np.integer):
+        raise PdeanimError(f"{name}: faces must be an (nF, 3) integer array, got shape {f.shape} dtype {f.dtype}")
+    f = f.astype(np.int64)
+    if f.min() < 0 or f.max() >= n_vertices:
+        bad = int(np.flatnonzero((f < 0).any(1) | (f >= n_vertices).any(1))[0])
+        raise PdeanimError(f"{name}: face {bad} = {f[bad].tolist()} indexes a vertex outside 0..{n_vertices - 1}")
+    return f
+
+
+# --------------------------------------------------------------------------- camera
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A perspective camera.
+
+    Parameters
+    ----------
+    eye, target : (3,) float
+        Camera position and the point it looks at (model units).
+    up : (3,) float
+        Roughly "up" in the image; made orthogonal to the view direction.
+    fov : float
+        Vertical field of view in degrees.
+    """
+
+    eye: tuple
+    target: tuple
+    up: tuple = (0.0, 1.0, 0.0)
+    fov: float = 30.0
+
+    def basis(self) -> np.ndarray:
+        """(3, 3) rows = camera right, up and backward (-view direction) in world space."""
+        eye, target = np.asarray(self.eye, float), np.asarray(self.target, float)
+        back = _unit(eye - target, "camera eye - target")
+        right = np.cross(_unit(self.up, "camera up"), back)
+        if np.linalg.norm(right) < 1e-9:
+            raise PdeanimError("camera: 'up' is parallel to the view direction; choose another up vector")
+        right /= np.linalg.norm(right)
+        return np.stack([right, np.cross(back, right), back])
+
+    def to_camera(self, points) -> np.ndarray:
+        """(..., 3) world points -> camera space (x right, y up, looking down -z)."""
+        R = self.basis()
+        return (np.asarray(points, float) - np.asarray(self.eye, float)) @ R.T
+
+    def focal(self, height: int) -> float:
+        """Focal length in pixels for an image ``height`` pixels tall."""
+        return 0.5 * height / math.tan(math.radians(self.fov) / 2)
+
+    def project(self, points, width: int, height: int):
+        """World points -> (sx, sy, depth): pixel coordinates and distance along the view axis."""
+        pc = self.to_camera(points)
+        depth = -pc[..., 2]
+        f = self.focal(height)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sx = 0.5 * width + f * pc[..., 0] / depth
+            sy = 0.5 * height - f * pc[..., 1] / depth
+        return sx, sy, depth
+
+
+def look_at(eye, target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=30.0) -> Camera:
+    """A :class:`Camera` at ``eye`` looking at ``target`` with vertical field of view ``fov`` degrees."""
+    if not (0.1 <= float(fov) < 179):
+        raise PdeanimError(f"camera fov must be in degrees between 0.1 and 179, got {fov}")
+    cam = Camera(tuple(map(float, eye)), tuple(map(float, target)), tuple(map(float, up)), float(fov))
+    cam.basis()  # validate now, not at render time
+    return cam
+
+
+def _view_directions(view, up, front):
+    """(direction from target to eye, image-up vector) for a named view."""
+    up = _unit(up, "up")
+    front = np.asarray(front, float)
+    front = _unit(front - np.dot(front, up) * up, "front")
+    lateral = np.cross(up, front)  # +X for Y up and +Z front
+    if view == "side":
+        # from -lateral, so the front (+Z, the way the model swims or walks) is on the image's right
+        return -lateral, up
+    if view == "top":
+        return up, lateral
+    if view == "three_quarter":
+        return -0.75 * lateral + 0.45 * up + 0.55 * front, up
+    raise PdeanimError(f"unknown view {view!r}; valid views: {', '.join(VIEWS)}")
+
+
+def fit_camera(bounds, view="side", up=(0.0, 1.0, 0.0), front=(0.0, 0.0, 1.0), fov=30.0,
+               aspect=4 / 3, margin=1.08) -> Camera:
+    """A camera that frames everything in ``bounds`` from a named view.
+
+    Pass the points of *all* frames of a cycle (or their box) so the camera
+    stays still while the model moves.
+
+    Parameters
+    ----------
+    bounds : (..., 3) float
+        Points to frame; a (2, 3) array is taken as a min/max box and its
+        eight corners are framed. Points give a tighter fit than a box.
+    view : {"side", "top", "three_quarter"}
+        ``side`` looks along the lateral axis (X for Y up, +Z front) with the
+        front on the right; ``top`` looks down the up axis with the front on the
+        right; ``three_quarter`` looks from front-left and above.
+    up, front : (3,) float
+        The model's up axis (Y) and facing direction (+Z).
+    fov : float
+        Vertical field of view in degrees.
+    aspect : float
+        Image width / height.
+    margin : float
+        Extra room around the geometry (1.08 = 8 %).
+
+    Returns
+    -------
+    Camera whose image holds every point, centred, with the margin on the
+    tighter of the two image axes.
+    """
+    pts = np.asarray(bounds, dtype=float)
+    if pts.size == 0 or pts.shape[-1:] != (3,) or not np.all(np.isfinite(pts)):
+        raise PdeanimError("fit_camera: bounds must be finite (..., 3) points, got an empty or non-finite array "
+                           f"of shape {pts.shape}")
+    if not (aspect > 0 and margin > 0):
+        raise PdeanimError(f"fit_camera: aspect and margin must be positive, got {aspect}, {margin}")
+    pts = pts.reshape(-1, 3)
+    if len(pts) == 2:
+        lo, hi = pts.min(0), pts.max(0)
+        pts = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    lo, hi = pts.min(0), pts.max(0)
+    centre = 0.5 * (lo + hi)
+    extent = max(float(np.linalg.norm(hi - lo)), 1e-9)
+    direction, image_up = _view_directions(view, up, front)
+    R = look_at(centre + _unit(direction), centre, image_up, fov).basis()
+    c = (pts - centre) @ R.T  # x right, y up, z towards the camera
+    tan_v = math.tan(math.radians(fov) / 2) / margin
+    tan_h = tan_v * aspect
+    shift = np.zeros(2)
+    for _ in range(4):
+        # a point at distance d - z from the eye needs |x - sx| <= tan_h (d - z), |y - sy| <= tan_v (d - z)
+        x, y = c[:, 0] - shift[0], c[:, 1] - shift[1]
+        d = max(float(np.max(c[:, 2] + np.abs(x) / tan_h)), float(np.max(c[:, 2] + np.abs(y) / tan_v)),
+                float(np.max(c[:, 2])) + 1e-3 * extent)
+        # re-centre on the projected extent: perspective makes the near side look bigger
+        depth = d - c[:, 2]
+        u, v = x / depth, y / depth
+        du, dv = 0.5 * (u.max() + u.min()), 0.5 * (v.max() + v.min())
+        if abs(du) < 1e-4 * tan_h and abs(dv) < 1e-4 * tan_v:
+            break
+        shift += np.array([du, dv]) * float(np.median(depth))
+    target = centre + shift[0] * R[0] + shift[1] * R[1]
+    return look_at(target + d * R[2], target, image_up, fov)
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def vertex_normals(vertices, faces) -> np.ndarray:
+    """(V, 3) unit vertex normals, the area-weighted mean of the adjacent face normals.
+
+    Vertices used by no face get (0, 0, 0).
+    """
+    v = np.asarray(vertices, float)
+    f = np.asarray(faces, np.int64)
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 x area: the weight
+    idx = f.ravel()
+    n = np.empty((len(v), 3))
+    for k in range(3):
+        n[:, k] = np.bincount(idx, weights=np.repeat(fn[:, k], 3), minlength=len(v))
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    np.divide(n, norm, out=n, where=norm > 0)
+    return n
+
+
+def _edges(faces) -> np.ndarray:
+    """(E, 2) unique undirected edges of a triangle list."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    return np.unique(e, axis=0)
+
+
+@dataclass
+class Polyline:
+    """A curve drawn on top of the shaded image.
+
+    Parameters
+    ----------
+    points : (P, 3) float
+        World points, joined in order.
+    color : colour
+        Line colour (default red).
+    width : float
+        Line width in output pixels.
+    depth_test : bool
+        Hide the parts behind surfaces (with a small tolerance, so a curve lying
+        on a surface shows). A spine is inside the body, so draw it without.
+    closed : bool
+        Join the last point back to the first (a boundary curve).
+    """
+
+    points: np.ndarray
+    color: object = (0.85, 0.1, 0.1)
+    width: float = 2.0
+    depth_test: bool = False
+    closed: bool = False
+
+
+def _as_polyline(item, k) -> Polyline:
+    if isinstance(item, Polyline):
+        line = item
+    elif isinstance(item, dict):
+        line = Polyline(**item)
+    else:
+        line = Polyline(np.asarray(item, float))
+    pts = np.asarray(line.points, float)
+    if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 1 or not np.all(np.isfinite(pts)):
+        raise PdeanimError(f"polylines[{k}]: points must be a finite (P, 3) array, got shape {pts.shape}")
+    if not line.width > 0:
+        raise PdeanimError(f"polylines[{k}]: width must be > 0, got {line.width}")
+    return Polyline(pts, _rgb(line.color, f"polylines[{k}].color"), float(line.width), bool(line.depth_test),
+                    bool(line.closed))
+
+
+def _scene(vertices, faces, color, meshes):
+    """Concatenate the main mesh and the extra meshes into one triangle list with per-face colours."""
+    items = []
+    if vertices is not None:
+        items.append((vertices, faces, color, "render"))
+    for k, m in enumerate(meshes or ()):
+        if isinstance(m, dict):
+            items.append((m.get("vertices"), m.get("faces"), m.get("color", DEFAULT_COLOR), f"meshes[{k}]"))
+        else:
+            if len(m) not in (2, 3):
+                raise PdeanimError(f"meshes[{k}]: expected (vertices, faces) or (vertices, faces, color)")
+            items.append((m[0], m[1], m[2] if len(m) == 3 else DEFAULT_COLOR, f"meshes[{k}]"))
+    verts, tris, vcols = [], [], []
+    offset = 0
+    for v, f, col, name in items:
+        v = _points(v, name)
+        f = _faces(f, len(v), name)
+        c = np.asarray(col, dtype=object if isinstance(col, str) else None)
+        if not isinstance(col, str) and c.ndim == 2:
+            if c.shape != (len(v), 3):
+                raise PdeanimError(f"{name}: per-vertex colours must have shape ({len(v)}, 3), got {c.shape}")
+            vc = _rgb(c, f"{name} color")
+        else:
+            vc = np.broadcast_to(_rgb(col, f"{name} color"), (len(v), 3))
+        verts.append(v)
+        tris.append(f + offset)
+        vcols.append(vc)
+        offset += len(v)
+    if not verts:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros((0, 3))
+    return np.concatenate(verts), np.concatenate(tris), np.concatenate(vcols)
+
+
+# --------------------------------------------------------------------------- rasterisation
+
+
+def _rasterize(sx, sy, iz, faces, W, H):
+    """Visible triangle per pixel.
+
+    Returns
+    -------
+    tri : (H*W,) int64, -1 where no triangle covers the pixel centre.
+    coef : (nF, 12) per-triangle plane coefficients [A0 B0 C0 A1 B1 C1 A2 B2 C2 Az Bz Cz]
+        so that barycentric w_k = A_k x + B_k y + C_k and 1/depth = Az x + By y + Cz
+        at pixel centre (x, y).
+    """
+    nF = len(faces)
+    tri_img = np.full(H * W, -1, np.int64)
+    if nF == 0:
+        return tri_img, np.zeros((0, 12))
+    a, b, c = faces.T
+    x0, x1, x2 = sx[a], sx[b], sx[c]
+    y0, y1, y2 = sy[a], sy[b], sy[c]
+    area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    ok = (iz[a] > 0) & (iz[b] > 0) & (iz[c] > 0) & (np.abs(area) > 1e-12) & np.isfinite(area)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.where(ok, 1.0 / area, 0.0)
+    coef = np.empty((nF, 12))
+    for k, (xa, ya, xb, yb) in enumerate(((x1, y1, x2, y2), (x2, y2, x0, y0), (x0, y0, x1, y1))):
+        coef[:, 3 * k] = (ya - yb) * inv
+        coef[:, 3 * k + 1] = (xb - xa) * inv
+        coef[:, 3 * k + 2] = (xa * yb - xb * ya) * inv
+    izs = (iz[a], iz[b], iz[c])
+    for j in range(3):
+        coef[:, 9 + j] = sum(coef[:, 3 * k + j] * izs[k] for k in range(3))
+    coef[~ok] = 0.0
+
+    # pixel centres j + 0.5 inside [min, max]  <=>  j in [ceil(min - .5), floor(max - .5)]
+    with np.errstate(invalid="ignore"):
+        xmin = np.ceil(np.minimum(np.minimum(x0, x1), x2) - 0.5)
+        xmax = np.floor(np.maximum(np.maximum(x0, x1), x2) - 0.5)
+        ymin = np.ceil(np.minimum(np.minimum(y0, y1), y2) - 0.5)
+        ymax = np.floor(np.maximum(np.maximum(y0, y1), y2) - 0.5)
+    ok &= (xmax >= 0) & (ymax >= 0) & (xmin <= W - 1) & (ymin <= H - 1)
+    ids = np.flatnonzero(ok)
+    if ids.size == 0:
+        return tri_img, coef
+    ymin = np.clip(ymin[ids], 0, H - 1).astype(np.int64)
+    ymax = np.clip(ymax[ids], 0, H - 1).astype(np.int64)
+    bw = np.clip(xmax[ids], 0, W - 1) - np.clip(xmin[ids], 0, W - 1) + 1
+    cf = coef[ids]
+
+    izmax = float(max(iz[a][ids].max(), iz[b][ids].max(), iz[c][ids].max()))
+    tbits = max(1, int(nF).bit_length())
+    dbits = 62 - tbits
+    dscale = float((1 << dbits) - 1) / izmax
+    keys = np.full(H * W, np.iinfo(np.int64).max, np.int64)
+
+    # Scanline spans: for each (triangle, row) the three edge inequalities
+    # A_k x + B_k y + C_k >= -eps bound x from one side each, so the covered pixel
+    # centres of the row are one interval; only those pixels become samples.
+    nrow = ymax - ymin + 1
+    ends = np.cumsum(nrow * bw)  # box areas bound the samples of a chunk of triangles
+    start_t = 0
+    while start_t < ids.size:
+        base = ends[start_t - 1] if start_t else 0
+        stop_t = max(int(np.searchsorted(ends, base + _CHUNK, side="right")), start_t + 1)
+        cnt = nrow[start_t:stop_t]
+        rt = np.repeat(np.arange(start_t, stop_t), cnt)  # row -> index into ids
+        ry = ymin[rt] + (np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+        yc = ry + 0.5
+        lo = np.full(len(rt), -np.inf)
+        hi = np.full(len(rt), np.inf)
+        cr = cf[rt]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for k in range(3):
+                A = cr[:, 3 * k]
+                rhs = -(cr[:, 3 * k + 1] * yc + cr[:, 3 * k + 2]) - 1e-7  # A x >= rhs
+                bound = rhs / A
+                lo = np.where(A > 0, np.maximum(lo, bound), lo)
+                hi = np.where(A < 0, np.minimum(hi, bound), hi)
+                hi = np.where((A == 0) & (rhs > 0), -np.inf, hi)
+        jl = np.ceil(np.clip(lo, -1.0, W) - 0.5)
+        jh = np.floor(np.clip(hi, -1.0, W) - 0.5)
+        jl = np.maximum(jl, 0).astype(np.int64)
+        jh = np.minimum(jh, W - 1).astype(np.int64)
+        span = np.maximum(jh - jl + 1, 0)
+        sr = np.repeat(np.arange(len(rt)), span)  # sample -> row
+        jx = jl[sr] + (np.arange(int(span.sum())) - np.repeat(np.cumsum(span) - span, span))
+        t = rt[sr]
+        izs_ = cf[t, 9] * (jx + 0.5) + cf[t, 10] * yc[sr] + cf[t, 11]
+        # nearest = largest 1/depth = smallest key
+        dq = ((izmax - izs_) * dscale).clip(0, (1 << dbits) - 1).astype(np.int64)
+        np.minimum.at(keys, ry[sr] * W + jx, (dq << tbits) | ids[t])
+        start_t = stop_t
+    hit = keys != np.iinfo(np.int64).max
+    tri_img[hit] = keys[hit] & ((1 << tbits) - 1)
+    return tri_img, coef
+
+
+def _draw_polylines(img, iz_img, lines, cam, W, H, scale, bias):
+    """Stamp polylines into ``img`` (H, W, 3) float, in list order (later ones on top)."""
+    for line in lines:
+        pts = line.points
+        if line.closed and len(pts) > 2:
+            pts = np.concatenate([pts, pts[:1]])
+        a, b = (pts, pts) if len(pts) == 1 else (pts[:-1], pts[1:])
+        _draw_segments(img, iz_img, a, b, line.color, line.width, cam, W, H, scale, bias, line.depth_test)
+
+
+def _shade(P, N, C, tri_img, coef, faces, iz_img, W, H, background, lights, ambient, specular, shininess,
+           flat, face_n):
+    img = np.empty((H * W, 3))
+    img[:] = background
+    pix = np.flatnonzero(tri_img >= 0)
+    if pix.size == 0:
+        return img.reshape(H, W, 3)
+    t = tri_img[pix]
+    x = (pix % W) + 0.5
+    y = (pix // W) + 0.5
+    cc = coef[t]
+    w = np.stack([cc[:, 3 * k] * x + cc[:, 3 * k + 1] * y + cc[:, 3 * k + 2] for k in range(3)], axis=1)
+    w = np.clip(w, 0.0, 1.0)
+    f = faces[t]
+    izv = 1.0 / np.maximum(-P[:, 2], 1e-300)
+    pw = w * izv[f]  # perspective-correct weights
+    pw /= pw.sum(1, keepdims=True)
+    iz_img[pix] = (w * izv[f]).sum(1)
+    pos = np.einsum("nk,nkd->nd", pw, P[f])
+    if flat:
+        n = face_n[t]
+    else:
+        n = np.einsum("nk,nkd->nd", pw, N[f])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    view = -pos / np.maximum(np.linalg.norm(pos, axis=1, keepdims=True), 1e-12)
+    # two-sided lighting: open surfaces and fins are seen from both sides
+    n *= np.where((n * view).sum(1) < 0, -1.0, 1.0)[:, None]
+    col = np.einsum("nk,nkd->nd", pw, C[f])
+    diffuse = np.full(len(pix), float(ambient))
+    spec = np.zeros(len(pix))
+    for direction, intensity in lights:
+        ld = _unit(direction, "light direction")
+        diffuse += intensity * np.clip(n @ ld, 0.0, None)
+        if specular > 0:
+            h = view + ld
+            h /= np.maximum(np.linalg.norm(h, axis=1, keepdims=True), 1e-12)
+            spec += intensity * np.clip((n * h).sum(1), 0.0, None) ** shininess
+    img[pix] = col * diffuse[:, None] + specular * spec[:, None]
+    return img.reshape(H, W, 3)
+
+
+def _check_size(width, height, supersample):
+    for name, value in (("width", width), ("height", height), ("supersample", supersample)):
+        if not isinstance(value, (int, np.integer)) or value < 1:
+            raise PdeanimError(f"render: {name} must be a whole number >= 1, got {value!r}")
+    if width * height * supersample * supersample > 64_000_000:
+        raise PdeanimError(f"render: {width}x{height} at supersample {supersample} is too large "
+                           "(more than 64 million samples); lower the size or the supersampling")
+
+
+def _camera_for(camera, points, width, height):
+    if camera is None:
+        camera = "three_quarter"
+    if isinstance(camera, str):
+        if len(points) == 0:
+            points = np.zeros((1, 3))
+        return fit_camera(points, view=camera, aspect=width / height)
+    if not isinstance(camera, Camera):
+        raise PdeanimError(f"render: camera must be a Camera, a view name ({', '.join(VIEWS)}) or None, "
+                           f"got {type(camera).__name__}")
+    return camera
+
+
+def render(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_COLOR, background=(1.0, 1.0, 1.0),
+           lights=DEFAULT_LIGHTS, ambient=0.22, specular=0.25, shininess=40.0, shading="smooth",
+           supersample=1, polylines=None, meshes=None, edges=False, edge_color=(0.2, 0.2, 0.25),
+           line_bias=0.01, light=None) -> np.ndarray:
+    """Render shaded triangle meshes (and polylines) to an RGB image.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float or None
+        The main mesh, model units (Y up). ``None`` to draw only ``meshes``.
+    faces : (nF, 3) int
+        Triangles of the main mesh.
+    camera : Camera, str or None
+        A :class:`Camera`, or a view name (``"side"``, ``"top"``,
+        ``"three_quarter"``) to frame all the geometry with
+        :func:`fit_camera`; ``None`` means ``"three_quarter"``. For an
+        animation pass one camera fitted to every frame, so it does not jitter.
+    width, height : int
+        Image size in pixels.
+    color : colour or (V, 3) float
+        Mesh colour: (r, g, b) floats in [0, 1] (ints in [0, 255]), ``"#rrggbb"``,
+        or one colour per vertex.
+    background : colour
+        Background colour (white).
+    lights : sequence of ((3,) direction, intensity)
+        Directional lights; the direction points *towards* the light in camera
+        space (x right, y up, z towards the viewer), so lighting follows the view.
+    light : (3,) float, optional
+        Shortcut for a single key light ``[(light, 0.85)]``.
+    ambient, specular, shininess : float
+        Lambert ambient term, Blinn-Phong specular strength and exponent.
+    shading : {"smooth", "flat"}
+        Interpolated vertex normals (smooth) or one normal per face (flat).
+    supersample : int
+        Render ``supersample`` times larger and average down (anti-aliasing).
+    polylines : sequence of Polyline, dict or (P, 3) array, optional
+        Curves drawn on top, in order; a bare array is a red line without depth test.
+    meshes : sequence of (vertices, faces[, color]) or dict, optional
+        More meshes in the same image (fins, a second surface), each its own colour.
+    edges : bool
+        Also draw every mesh edge (depth-tested), e.g. for a mesh panel.
+    edge_color : colour
+        Colour of those edges.
+    line_bias : float
+        Relative depth tolerance of depth-tested lines (0.01 = 1 % of the distance).
+
+    Returns
+    -------
+    (height, width, 3) uint8 image.
+
+    Notes
+    -----
+    Triangles with a vertex behind the camera are skipped, not clipped; frame
+    the scene with :func:`fit_camera` and this never happens.
+    """
+    _check_size(width, height, supersample)
+    if shading not in ("smooth", "flat"):
+        raise PdeanimError(f"render: unknown shading {shading!r}; valid: smooth, flat")
+    if light is not None:
+        lights = [(light, 0.85)]
+    bg = _rgb(background, "background")
+    V, F, C = _scene(vertices, faces, color, meshes)
+    lines = [_as_polyline(p, k) for k, p in enumerate(polylines or ())]
+    allpts = np.concatenate([V] + [ln.points for ln in lines]) if lines else V
+    cam = _camera_for(camera, allpts, width, height)
+
+    ss = int(supersample)
+    W, H = width * ss, height * ss
+    P = cam.to_camera(V)
+    depth = -P[:, 2]
+    f = cam.focal(H)
+    iz = np.where(depth > 1e-9, 1.0 / np.where(depth > 1e-9, depth, 1.0), 0.0)
+    sx = 0.5 * W + f * P[:, 0] * iz
+    sy = 0.5 * H - f * P[:, 1] * iz
+    tri_img, coef = _rasterize(sx, sy, iz, F, W, H)
+
+    R = cam.basis()
+    N = vertex_normals(V, F) @ R.T if len(F) else np.zeros_like(V)
+    face_n = None
+    if shading == "flat" and len(F):
+        face_n = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    iz_img = np.zeros(H * W)
+    img = _shade(P, N, C, tri_img, coef, F, iz_img, W, H, bg, lights, ambient, specular, shininess,
+                 shading == "flat", face_n)
+    iz_img = iz_img.reshape(H, W)
+    if edges and len(F):
+        e = _edges(F)
+        _draw_segments(img, iz_img, V[e[:, 0]], V[e[:, 1]], _rgb(edge_color, "edge_color"), 1.0, cam, W, H, ss,
+                       line_bias, True, 0.55)
+    _draw_polylines(img, iz_img, lines, cam, W, H, ss, line_bias)
+    if ss > 1:
+        img = img.reshape(height, ss, width, ss, 3).mean(axis=(1, 3))
+    return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+
+
+def _draw_segments(img, iz_img, a, b, color, width, cam, W, H, scale, bias, depth_test=True, alpha=1.0):
+    """Draw segments a[i] -> b[i] of ``width`` output pixels, optionally depth-tested against ``iz_img``."""
+    sa, sb = cam.project(a, W, H), cam.project(b, W, H)
+    ok = (sa[2] > 0) & (sb[2] > 0)
+    x0, y0, z0 = sa[0][ok], sa[1][ok], 1.0 / sa[2][ok]
+    x1, y1, z1 = sb[0][ok], sb[1][ok], 1.0 / sb[2][ok]
+    n = np.ceil(np.minimum(np.hypot(x1 - x0, y1 - y0), 4.0 * (W + H)) / 0.5).astype(np.int64) + 1
+    rep = np.repeat(np.arange(len(x0)), n)
+    t = (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(np.maximum(n - 1, 1), n)
+    x = x0[rep] + t * (x1 - x0)[rep]
+    y = y0[rep] + t * (y1 - y0)[rep]
+    z = z0[rep] + t * (z1 - z0)[rep]
+    r = max(0.5 * width * scale, 0.5)
+    k = int(math.ceil(r))
+    oy, ox = np.mgrid[-k:k + 1, -k:k + 1]
+    disc = ox ** 2 + oy ** 2 <= r * r + 1e-9
+    px = (np.floor(x)[:, None] + ox[disc][None, :]).ravel().astype(np.int64)
+    py = (np.floor(y)[:, None] + oy[disc][None, :]).ravel().astype(np.int64)
+    zz = np.repeat(z, int(disc.sum()))
+    keep = (px >= 0) & (px < W) & (py >= 0) & (py < H)
+    px, py, zz = px[keep], py[keep], zz[keep]
+    if depth_test:
+        # 1/depth of the line at least that of the surface, within a relative tolerance
+        visible = zz * (1.0 + bias) >= iz_img[py, px]
+        px, py = px[visible], py[visible]
+    if alpha >= 1.0:
+        img[py, px] = color
+    else:
+        flat = np.unique(py * W + px)  # blend each pixel once however many samples hit it
+        img.reshape(-1, 3)[flat] = (1 - alpha) * img.reshape(-1, 3)[flat] + alpha * np.asarray(color)
+
+
+# --------------------------------------------------------------------------- optional VTK backend
+
+
+def render_vtk(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_COLOR, background=(1.0, 1.0, 1.0),
+               lights=DEFAULT_LIGHTS, ambient=0.22, specular=0.25, shininess=40.0, shading="smooth",
+               supersample=1, polylines=None, meshes=None, edges=False, edge_color=(0.2, 0.2, 0.25),
+               line_bias=0.01, light=None) -> np.ndarray:
+    """:func:`render` through pyvista/VTK (off-screen, EGL or OSMesa); same signature and output.
+
+    Needs ``pip install pyvista`` (about 0.8 GB). Lights follow VTK's own
+    light kit rather than ``lights``; line depth tests use VTK's z-buffer.
+    Polyline widths are in output pixels.
+    """
+    try:
+        import pyvista as pv
+    except ImportError:
+        raise PdeanimError("the 'vtk' backend needs pyvista (pip install pyvista, ~0.8 GB); "
+                           "use the default 'numpy' backend instead") from None
+    _check_size(width, height, supersample)
+    if shading not in ("smooth", "flat"):
+        raise PdeanimError(f"render_vtk: unknown shading {shading!r}; valid: smooth, flat")
+    bg = _rgb(background, "background")
+    V, F, C = _scene(vertices, faces, color, meshes)
+    lines = [_as_polyline(p, k) for k, p in enumerate(polylines or ())]
+    allpts = np.concatenate([V] + [ln.points for ln in lines]) if lines else V
+    cam = _camera_for(camera, allpts, width, height)
+
+    pl = pv.Plotter(off_screen=True, window_size=(int(width), int(height)))
+    try:
+        pl.set_background(tuple(bg))
+        if len(F):
+            mesh = pv.PolyData(V, np.hstack([np.full((len(F), 1), 3), F]).ravel())
+            mesh.point_data["rgb"] = np.clip(C * 255, 0, 255).astype(np.uint8)
+            pl.add_mesh(mesh, scalars="rgb", rgb=True, smooth_shading=(shading == "smooth"),
+                        ambient=ambient, diffuse=0.85, specular=specular, specular_power=shininess,
+                        show_edges=bool(edges), edge_color=tuple(_rgb(edge_color, "edge_color")))
+        for line in lines:
+            pts = line.points
+            if line.closed and len(pts) > 2:
+                pts = np.concatenate([pts, pts[:1]])
+            poly = pv.lines_from_points(pts) if len(pts) > 1 else pv.PolyData(pts)
+            actor = pl.add_mesh(poly, color=tuple(line.color), line_width=line.width * supersample,
+                                point_size=line.width * supersample, lighting=False)
+            if not line.depth_test:
+                # draw on top: polygon offset far in front
+                actor.mapper.SetResolveCoincidentTopologyToPolygonOffset()
+                actor.mapper.SetRelativeCoincidentTopologyLineOffsetParameters(0, -66000)
+        pl.camera.position = tuple(cam.eye)
+        pl.camera.focal_point = tuple(cam.target)
+        pl.camera.up = tuple(cam.basis()[1])
+        pl.camera.view_angle = cam.fov
+        d = float(np.linalg.norm(np.subtract(cam.eye, cam.target)))
+        ext = float(np.ptp(allpts, axis=0).max()) if len(allpts) else 1.0
+        pl.camera.clipping_range = (max(d - 2 * ext, d * 1e-3), d + 2 * ext)
+        img = pl.screenshot(return_img=True, scale=int(supersample))
+    finally:
+        pl.close()
+    img = np.asarray(img)[..., :3]
+    if supersample > 1:
+        img = img.reshape(height, supersample, width, supersample, 3).mean(axis=(1, 3))
+        img = np.clip(np.rint(img), 0, 255)
+    return img.astype(np.uint8)
