@@ -161,6 +161,8 @@ def test_morph_errors(tmp_path):
     G.write_morph_glb(p, anim, force=True)
     with pytest.raises(PdeanimError, match="reserved"):
         G.write_morph_glb(tmp_path / "b.glb", anim, extras={"pdeanim": 1})
+    with pytest.raises(PdeanimError, match="extras must be a dict"):
+        G.write_morph_glb(tmp_path / "b.glb", anim, extras=["x"])
     with pytest.raises(PdeanimError, match="faces must have shape"):
         G.write_morph_glb(tmp_path / "c.glb", Animation(anim.frames, np.zeros((0, 3), int)))
     assert not (tmp_path / "b.glb").exists() and not (tmp_path / "c.glb").exists()

@@ -182,11 +182,14 @@ def vertex_normals(frames, faces) -> np.ndarray:
         pts = pts[None]
     faces = np.asarray(faces, dtype=np.int64)
     nf, nv = len(faces), pts.shape[1]
-    a, b, c = (pts[:, faces[:, i]] for i in range(3))
-    fn = np.cross(b - a, c - a)  # (F, nF, 3), length = 2 x area: area weighting for free
     inc = sparse.csr_matrix((np.ones(3 * nf), (faces.ravel(), np.repeat(np.arange(nf), 3))),
                             shape=(nv, nf))
-    vn = (inc @ fn.transpose(1, 0, 2).reshape(nf, -1)).reshape(nv, -1, 3).transpose(1, 0, 2)
+    vn = np.empty(pts.shape)
+    for s in range(0, len(pts), 16):  # chunks of frames bound the (F, nF, 3) temporaries
+        p = pts[s:s + 16]
+        a, b, c = (p[:, faces[:, i]] for i in range(3))
+        fn = np.cross(b - a, c - a)  # length = 2 x area: area weighting for free
+        vn[s:s + 16] = (inc @ fn.transpose(1, 0, 2).reshape(nf, -1)).reshape(nv, -1, 3).transpose(1, 0, 2)
     norm = np.linalg.norm(vn, axis=-1, keepdims=True)
     bad = norm[..., 0] <= 1e-300
     vn = np.divide(vn, norm, out=np.zeros_like(vn), where=norm > 1e-300)
@@ -221,6 +224,8 @@ def _pdeanim_extras(fps, n_frames, metadata, spine, extras) -> dict:
     if spine is not None:
         info["spine"] = np.round(np.asarray(spine, dtype=float), 6).tolist()
     out = {"pdeanim": info}
+    if extras is not None and not isinstance(extras, dict):
+        raise PdeanimError(f"extras must be a dict of JSON-able values, got {type(extras).__name__}")
     for key, value in (extras or {}).items():
         if key == "pdeanim":
             raise PdeanimError("extras: the key 'pdeanim' is reserved for the exporter's own metadata")
