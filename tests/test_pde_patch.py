@@ -5,7 +5,7 @@ import pytest
 from _manufactured import conditions_of, manufactured
 from conftest import ring, superellipse_curves
 
-from pdeanim import PDEPatch, PdeanimError
+from pdeanim import PDEBody, PDEPatch, PdeanimError
 from pdeanim.pde.basis import condition_numbers, exp_basis, hermite_basis
 from pdeanim.pde.solver import PatchSolver
 
@@ -248,5 +248,9 @@ def test_bad_inputs_get_clear_errors():
     with pytest.raises(PdeanimError, match="scale"):
         PDEPatch.from_curves(good, scale=-3)
     ragged = [good[0], good[1][:10], good[2], good[3]]
-    with pytest.raises((PdeanimError, ValueError)):
-        PDEPatch.from_curves(np.array(ragged, dtype=object))
+    with pytest.raises(PdeanimError, match="curve 1 has shape \\(10, 3\\) but curve 0 has \\(16, 3\\)"):
+        PDEPatch.from_curves(ragged)
+    with pytest.raises(PdeanimError, match="curve 1 has shape"):
+        PDEBody.from_curves(ragged)
+    with pytest.raises(PdeanimError, match="numbers"):
+        PDEPatch.from_curves([[["a", 0, 0]] * 8] * 4)

@@ -35,7 +35,7 @@ import numpy as np
 from ..errors import PdeanimError
 from .mesh import Mesh, grid_topology
 from .patch import PDEPatch, grid_params
-from .solver import PatchSolver, check_conditions, conditions_from_curves, normalise_order
+from .solver import PatchSolver, as_curve_array, check_conditions, normalise_order
 
 
 def chain_patch_count(n_curves: int, order: int) -> int:
@@ -190,7 +190,7 @@ class PDEBody:
     def from_curves(cls, curves, order=4, smoothing=1.0, scale=None, modes=None, remainder=True) -> "PDEBody":
         """Body from a chain of curves: (3p+1, K, 3) for order 4, (5p+1, K, 3) for order 6."""
         N = normalise_order(order)
-        curves = np.asarray(curves, dtype=float)
+        curves = as_curve_array(curves)
         if curves.ndim != 3 or curves.shape[2] != 3:
             raise PdeanimError(f"curves must have shape (C, K, 3), got {curves.shape}")
         check_conditions(curves[: 2 * N], N, what="curves")  # K, finiteness of the first ones

@@ -26,8 +26,8 @@ MAX_CONDITION = 1e10
 
 def check_conditions(conditions, order: int, what: str = "conditions") -> np.ndarray:
     """Validate a (2N, K, 3) array of boundary data and return it as float64."""
-    c = np.asarray(conditions, dtype=float) if not isinstance(conditions, np.ndarray) else conditions.astype(float, copy=False)
     n_cond = 2 * order
+    c = as_curve_array(conditions, what)
     if c.ndim != 3 or c.shape[2] != 3:
         raise PdeanimError(f"{what} must have shape ({n_cond}, K, 3) — {n_cond} closed curves of K points "
                            f"in 3-D — got shape {c.shape}")
@@ -40,6 +40,28 @@ def check_conditions(conditions, order: int, what: str = "conditions") -> np.nda
         i, j, _ = np.argwhere(bad)[0]
         raise PdeanimError(f"{what}: curve {i} point {j} is not finite (NaN or inf); all coordinates must be finite numbers")
     return c
+
+
+def as_curve_array(curves, what: str = "curves") -> np.ndarray:
+    """A (C, K, 3) float array from an array or a list of (K, 3) curves, with a clear error for ragged input."""
+    if isinstance(curves, np.ndarray) and curves.dtype != object:
+        try:
+            return curves.astype(float, copy=False)
+        except (TypeError, ValueError):
+            raise PdeanimError(f"{what} must hold numbers, got dtype {curves.dtype}") from None
+    try:
+        items = [np.asarray(c, dtype=float) for c in curves]
+    except TypeError:
+        raise PdeanimError(f"{what} must be an array of shape (C, K, 3) or a list of (K, 3) curves, "
+                           f"got {type(curves).__name__}") from None
+    except ValueError as exc:
+        raise PdeanimError(f"{what} must hold numbers only ({exc})") from None
+    shapes = [c.shape for c in items]
+    for i, shape in enumerate(shapes):
+        if shape != shapes[0]:
+            raise PdeanimError(f"{what}: curve {i} has shape {shape} but curve 0 has {shapes[0]}; every curve "
+                               f"needs the same number K of 3-D points (resample them to one K)")
+    return np.stack(items) if items else np.zeros((0, 0, 3))
 
 
 def default_modes(K: int) -> int:
