@@ -3,9 +3,12 @@
 Both store the F unique frames of a loop (t_k = k / fps on [0, T); no closing frame, see
 ``docs/conventions.md``) for a mesh whose vertex order is exactly the OBJ's that goes with
 them (:func:`pdeanim.io.write_animation` writes ``NAME.obj`` = frame 0 beside the cache).
-In Blender: import the OBJ (keep the vertex order: *Split by* off, or use the OBJ as
-written), add a **Mesh Cache** modifier, pick the file and set the scene frame rate to the
-animation's fps; sample k then shows at scene frame k (*Time Mode* = Frame, the default).
+In Blender: *File > Import > Wavefront (.obj)* with the default options (it keeps the
+vertex order and puts the Y-up -> Z-up turn in the object's rotation), add a **Mesh Cache**
+modifier with its default axes (forward +Y, up +Z: the cache is read in the object's own,
+unconverted coordinates), pick the file and set the scene frame rate to the animation's
+fps; sample k then shows at scene frame k (*Time Mode* = Frame, the default). Checked with
+``bpy`` 5.0.1: every frame of a PC2 and an MDD equals the source to 8e-8.
 
 PC2 layout (little-endian; this is the struct Blender's ``MOD_meshcache_pc2`` reads)::
 
