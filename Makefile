@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $@
 
 $(TEST_STAMP): $(STAMP)
-	$(PY) -m pip install -q -e ".[test]"
+	$(PY) -m pip install -q -e ".[test,usd]"
 	touch $@
 
 # npm packages the tests use (the Khronos glTF validator); skipped cleanly if npm is absent.
