@@ -103,6 +103,19 @@ def test_glb_input_gives_a_clear_answer(tmp_path, capsys):
     assert "x.glb" in err and "Traceback" not in err
 
 
+def test_glb_round_trip_renders_the_unique_frames(tmp_path):
+    import imageio.v3 as iio
+
+    gltf = pytest.importorskip("pdeanim.io.gltf", reason="the glTF module is not in this checkout")
+    if not hasattr(gltf, "write_morph_glb"):
+        pytest.skip("pdeanim.io.gltf has no write_morph_glb")
+    glb = tmp_path / "a.glb"
+    gltf.write_morph_glb(glb, small_animation(F=6))
+    out = tmp_path / "a.mp4"
+    assert main(["render", str(glb), "-o", str(out), "--width", "64", "--height", "48", "--quiet"]) == 0
+    assert iio.imread(out).shape[0] == 6  # the closing key is not rendered twice
+
+
 def test_glb_reader_missing_message(tmp_path, capsys, monkeypatch):
     import sys
 

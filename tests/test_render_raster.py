@@ -168,6 +168,18 @@ def test_supersampling_antialiases_edges():
     assert len(np.unique(soft)) > 5
 
 
+def test_backface_culling_same_picture_for_closed_mesh_and_drops_back_of_open_one():
+    v, f = icosphere(3)
+    cam = look_at((0, 0, 4), (0, 0, 0), fov=40)
+    both = render(v, f, cam, 100, 100)
+    culled = render(v, f, cam, 100, 100, cull_backfaces=True)
+    assert np.mean(np.any(both != culled, axis=2)) < 0.002  # at most a few silhouette pixels
+    # the inside of an open bowl (its back faces) shows only without culling
+    bowl = f[(v[f].mean(1)[:, 2] < 0.3)]
+    assert covered(render(v, bowl, cam, 100, 100)).sum() > 2 * covered(
+        render(v, bowl, cam, 100, 100, cull_backfaces=True)).sum()
+
+
 def test_vertex_normals_of_sphere_are_radial():
     v, f = icosphere(3)
     n = vertex_normals(v, f)

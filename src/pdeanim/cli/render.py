@@ -1,7 +1,7 @@
 """``pdeanim render IN -o preview.{mp4,gif,png}``: a preview of an animation.
 
 IN is a pdeanim ``.npz`` (``pdeanim swim/walk ... -o x.npz``) or a ``.glb``
-(when :func:`pdeanim.io.gltf.read_glb_animation` is available). ``.mp4`` and
+(read with :func:`pdeanim.io.gltf.load_glb_animation`, dropping the closing key). ``.mp4`` and
 ``.gif`` hold the F stored frames and loop seamlessly; ``.png`` is a filmstrip
 of frames 1, 6, 12, 18, 24 (the paper's Figs. 13-15).
 """
@@ -36,8 +36,10 @@ def add_parser(sub, name, help_text):
     p.add_argument("input", metavar="IN", help="animation file: .npz written by pdeanim, or .glb")
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="preview file: .mp4 (H.264), .gif (looping) or .png (filmstrip)")
-    p.add_argument("--width", type=positive_int, default=640, help="frame width in pixels (default 640)")
-    p.add_argument("--height", type=positive_int, default=480, help="frame height in pixels (default 480)")
+    p.add_argument("--width", type=positive_int, default=640,
+                   help="frame width in pixels (default 640; filmstrip panels at most 400)")
+    p.add_argument("--height", type=positive_int, default=480,
+                   help="frame height in pixels (default 480; filmstrip panels at most 300)")
     p.add_argument("--view", default="three_quarter", choices=VIEWS,
                    help="camera direction (default three_quarter; top shows a fish's lateral undulation)")
     p.add_argument("--backend", default="numpy", choices=BACKENDS,
@@ -56,6 +58,8 @@ def add_parser(sub, name, help_text):
 def _load(path):
     from pathlib import Path
 
+    import numpy as np
+
     from pdeanim.animation import Animation
     from pdeanim.errors import PdeanimError
 
@@ -67,17 +71,26 @@ def _load(path):
     if ext == ".glb":
         if not Path(path).exists():
             raise PdeanimError(f"{path}: no such file")
+        import importlib
+
         try:
-            from pdeanim.io.gltf import read_glb_animation
+            gltf = importlib.import_module("pdeanim.io.gltf")
         except ImportError:
+            gltf = None
+        if hasattr(gltf, "load_glb_animation"):
+            return gltf.load_glb_animation(path)  # an Animation without the closing key
+        if not hasattr(gltf, "read_glb_animation"):
             raise PdeanimError(f"{path}: reading .glb needs pdeanim.io.gltf.read_glb_animation, which this "
-                               "installation does not have; render the .npz written alongside it instead") from None
-        result = read_glb_animation(path)
-        if isinstance(result, (tuple, list)):
-            result = next((r for r in result if isinstance(r, Animation)), result)
-        if not isinstance(result, Animation):
-            raise PdeanimError(f"{path}: read_glb_animation returned {type(result).__name__}, not an Animation")
-        return result
+                               "installation does not have; render the .npz written alongside it instead")
+        result = gltf.read_glb_animation(path)
+        if isinstance(result, Animation):
+            return result
+        frames, faces, times = result[:3]
+        frames = np.asarray(frames, float)
+        if len(frames) > 1 and np.allclose(frames[-1], frames[0], atol=1e-5 * max(np.abs(frames).max(), 1e-12)):
+            frames = frames[:-1]  # the closing key at t = T repeats frame 0: a seamless loop stores F frames
+        fps = 1.0 / float(np.diff(times)[0]) if len(times) > 1 else 24.0
+        return Animation(frames, faces, fps, None, {}, Path(path).stem)
     raise PdeanimError(f"{path}: unknown input extension {ext or '(none)'!r}; valid: {', '.join(INPUTS)}")
 
 

@@ -357,7 +357,7 @@ def _scene(vertices, faces, color, meshes):
 # --------------------------------------------------------------------------- rasterisation
 
 
-def _rasterize(sx, sy, iz, faces, W, H):
+def _rasterize(sx, sy, iz, faces, W, H, cull=False):
     """Visible triangle per pixel.
 
     Returns
@@ -394,7 +394,10 @@ def _rasterize(sx, sy, iz, faces, W, H):
         xmax = np.floor(np.maximum(np.maximum(x0, x1), x2) - 0.5)
         ymin = np.ceil(np.minimum(np.minimum(y0, y1), y2) - 0.5)
         ymax = np.floor(np.maximum(np.maximum(y0, y1), y2) - 0.5)
-    ok &= (xmax >= 0) & (ymax >= 0) & (xmin <= W - 1) & (ymin <= H - 1)
+    # on screen, and covering at least one pixel centre
+    ok &= (xmax >= 0) & (ymax >= 0) & (xmin <= W - 1) & (ymin <= H - 1) & (xmax >= xmin) & (ymax >= ymin)
+    if cull:
+        ok &= area < 0  # counter-clockwise seen from outside = clockwise on the y-down screen
     ids = np.flatnonzero(ok)
     if ids.size == 0:
         return tri_img, coef
@@ -409,9 +412,22 @@ def _rasterize(sx, sy, iz, faces, W, H):
     dscale = float((1 << dbits) - 1) / izmax
     keys = np.full(H * W, np.iinfo(np.int64).max, np.int64)
 
-    # Scanline spans: for each (triangle, row) the three edge inequalities
-    # A_k x + B_k y + C_k >= -eps bound x from one side each, so the covered pixel
-    # centres of the row are one interval; only those pixels become samples.
+    # Scanline spans. Along the row y, edge k's inequality A_k x + B_k y + C_k >= -eps
+    # bounds x from below (A_k > 0) or above (A_k < 0) by x = alpha_k y + beta_k, so the
+    # covered pixel centres of each (triangle, row) are one interval and only those pixels
+    # become samples. A horizontal edge (A_k = 0) only limits the rows, which the box does.
+    # Per triangle: [alpha, beta] of the lower bounds (3 edges) and the upper bounds.
+    # Columns: lower bounds alpha 0..2, beta 3..5; upper bounds 6..8, 9..11; 1/depth plane 12..14.
+    tab = np.empty((len(ids), 15))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k in range(3):
+            A, B, Cc = cf[:, 3 * k], cf[:, 3 * k + 1], cf[:, 3 * k + 2]
+            alpha, beta = -B / A, -(Cc + 1e-7) / A
+            tab[:, k] = np.where(A > 0, alpha, 0.0)
+            tab[:, 3 + k] = np.where(A > 0, beta, -np.inf)
+            tab[:, 6 + k] = np.where(A < 0, alpha, 0.0)
+            tab[:, 9 + k] = np.where(A < 0, beta, np.inf)
+    tab[:, 12:15] = cf[:, 9:12]
     nrow = ymax - ymin + 1
     ends = np.cumsum(nrow * bw)  # box areas bound the samples of a chunk of triangles
     start_t = 0
@@ -422,29 +438,23 @@ def _rasterize(sx, sy, iz, faces, W, H):
         rt = np.repeat(np.arange(start_t, stop_t), cnt)  # row -> index into ids
         ry = ymin[rt] + (np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt))
         yc = ry + 0.5
-        lo = np.full(len(rt), -np.inf)
-        hi = np.full(len(rt), np.inf)
-        cr = cf[rt]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for k in range(3):
-                A = cr[:, 3 * k]
-                rhs = -(cr[:, 3 * k + 1] * yc + cr[:, 3 * k + 2]) - 1e-7  # A x >= rhs
-                bound = rhs / A
-                lo = np.where(A > 0, np.maximum(lo, bound), lo)
-                hi = np.where(A < 0, np.minimum(hi, bound), hi)
-                hi = np.where((A == 0) & (rhs > 0), -np.inf, hi)
-        jl = np.ceil(np.clip(lo, -1.0, W) - 0.5)
-        jh = np.floor(np.clip(hi, -1.0, W) - 0.5)
-        jl = np.maximum(jl, 0).astype(np.int64)
-        jh = np.minimum(jh, W - 1).astype(np.int64)
+        T = tab[rt]
+        lo = np.maximum(np.maximum(T[:, 0] * yc + T[:, 3], T[:, 1] * yc + T[:, 4]), T[:, 2] * yc + T[:, 5])
+        hi = np.minimum(np.minimum(T[:, 6] * yc + T[:, 9], T[:, 7] * yc + T[:, 10]), T[:, 8] * yc + T[:, 11])
+        # first and last pixel centre j + 0.5 in [lo, hi], clipped to the image
+        jl = np.ceil(np.clip(lo, -1.0, W) - 0.5).astype(np.int64).clip(0, None)
+        jh = np.floor(np.clip(hi, -1.0, W) - 0.5).astype(np.int64).clip(None, W - 1)
         span = np.maximum(jh - jl + 1, 0)
         sr = np.repeat(np.arange(len(rt)), span)  # sample -> row
-        jx = jl[sr] + (np.arange(int(span.sum())) - np.repeat(np.cumsum(span) - span, span))
-        t = rt[sr]
-        izs_ = cf[t, 9] * (jx + 0.5) + cf[t, 10] * yc[sr] + cf[t, 11]
+        first = np.cumsum(span) - span
+        jx = np.arange(int(span.sum())) - (first - jl)[sr]
+        # 1/depth along a row is linear in x: slope and offset per row, two 1-D gathers per sample
+        iz_slope = T[:, 12]
+        iz_row0 = iz_slope * 0.5 + T[:, 13] * yc + T[:, 14]
+        izs_ = iz_slope[sr] * jx + iz_row0[sr]
         # nearest = largest 1/depth = smallest key
         dq = ((izmax - izs_) * dscale).clip(0, (1 << dbits) - 1).astype(np.int64)
-        np.minimum.at(keys, ry[sr] * W + jx, (dq << tbits) | ids[t])
+        np.minimum.at(keys, (ry * W)[sr] + jx, (dq << tbits) | ids[rt][sr])
         start_t = stop_t
     hit = keys != np.iinfo(np.int64).max
     tri_img[hit] = keys[hit] & ((1 << tbits) - 1)
@@ -461,45 +471,70 @@ def _draw_polylines(img, iz_img, lines, cam, W, H, scale, bias):
         _draw_segments(img, iz_img, a, b, line.color, line.width, cam, W, H, scale, bias, line.depth_test)
 
 
-def _shade(P, N, C, tri_img, coef, faces, iz_img, W, H, background, lights, ambient, specular, shininess,
-           flat, face_n):
-    img = np.empty((H * W, 3))
-    img[:] = background
-    pix = np.flatnonzero(tri_img >= 0)
-    if pix.size == 0:
-        return img.reshape(H, W, 3)
-    t = tri_img[pix]
-    x = (pix % W) + 0.5
-    y = (pix // W) + 0.5
-    cc = coef[t]
-    w = np.stack([cc[:, 3 * k] * x + cc[:, 3 * k + 1] * y + cc[:, 3 * k + 2] for k in range(3)], axis=1)
-    w = np.clip(w, 0.0, 1.0)
-    f = faces[t]
-    izv = 1.0 / np.maximum(-P[:, 2], 1e-300)
-    pw = w * izv[f]  # perspective-correct weights
-    pw /= pw.sum(1, keepdims=True)
-    iz_img[pix] = (w * izv[f]).sum(1)
-    pos = np.einsum("nk,nkd->nd", pw, P[f])
-    if flat:
-        n = face_n[t]
-    else:
-        n = np.einsum("nk,nkd->nd", pw, N[f])
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-    view = -pos / np.maximum(np.linalg.norm(pos, axis=1, keepdims=True), 1e-12)
+def _normalise(a):
+    """Rows of ``a`` scaled to unit length (zero rows stay zero)."""
+    n = np.sqrt(np.einsum("ij,ij->i", a, a))
+    return a / np.maximum(n, 1e-12)[:, None]
+
+
+def _face_table(P, N, C, coef, faces, sx, sy, iz, face_n):
+    """(nF, 41) float32: one row per face with everything its pixels need.
+
+    Columns: barycentric planes A_k, B_k, C_k re-based at vertex 0 (0..8; small
+    numbers, so float32 is exact enough), that origin (9, 10), 1/depth of the
+    vertices (11..13), then position, normal and colour of vertex 0, 1, 2
+    (14..22, 23..31, 32..40), all in camera space.
+    """
+    ox, oy = sx[faces[:, 0]], sy[faces[:, 0]]
+    table = np.empty((len(faces), 41), np.float32)
+    for k in range(3):
+        A, B = coef[:, 3 * k], coef[:, 3 * k + 1]
+        table[:, 3 * k] = A
+        table[:, 3 * k + 1] = B
+        table[:, 3 * k + 2] = coef[:, 3 * k + 2] + A * ox + B * oy
+        table[:, 14 + 9 * k:17 + 9 * k] = P[faces[:, k]]
+        table[:, 17 + 9 * k:20 + 9 * k] = N[faces[:, k]] if face_n is None else face_n
+        table[:, 20 + 9 * k:23 + 9 * k] = C[faces[:, k]]
+    table[:, 9] = ox
+    table[:, 10] = oy
+    table[:, 11:14] = iz[faces]
+    return table
+
+
+def _shade(g, x, y, lights, ambient, specular, shininess):
+    """Light pixels at centres (x, y) from their face rows ``g`` (see :func:`_face_table`).
+
+    Returns
+    -------
+    rgb : (n, 3) float32, colours in [0, 1] before clipping
+    iz : (n,) float32, 1/depth at the pixels (for depth-tested lines)
+    """
+    dx = (x - g[:, 9]).astype(np.float32)
+    dy = (y - g[:, 10]).astype(np.float32)
+    pw = np.empty((len(g), 3), np.float32)
+    for k in range(3):
+        # screen-space barycentric times 1/z_k: perspective-correct once normalised
+        pw[:, k] = np.clip(g[:, 3 * k] * dx + g[:, 3 * k + 1] * dy + g[:, 3 * k + 2], 0.0, 1.0) * g[:, 11 + k]
+    iz = pw.sum(1)
+    pw /= np.maximum(iz, np.float32(1e-30))[:, None]
+    att = g[:, 14:23] * pw[:, :1] + g[:, 23:32] * pw[:, 1:2] + g[:, 32:41] * pw[:, 2:3]
+    n = _normalise(att[:, 3:6])
+    view = -_normalise(att[:, 0:3])
     # two-sided lighting: open surfaces and fins are seen from both sides
-    n *= np.where((n * view).sum(1) < 0, -1.0, 1.0)[:, None]
-    col = np.einsum("nk,nkd->nd", pw, C[f])
-    diffuse = np.full(len(pix), float(ambient))
-    spec = np.zeros(len(pix))
-    for direction, intensity in lights:
-        ld = _unit(direction, "light direction")
-        diffuse += intensity * np.clip(n @ ld, 0.0, None)
-        if specular > 0:
-            h = view + ld
-            h /= np.maximum(np.linalg.norm(h, axis=1, keepdims=True), 1e-12)
-            spec += intensity * np.clip((n * h).sum(1), 0.0, None) ** shininess
-    img[pix] = col * diffuse[:, None] + specular * spec[:, None]
-    return img.reshape(H, W, 3)
+    n *= np.where(np.einsum("ij,ij->i", n, view) < 0, np.float32(-1), np.float32(1))[:, None]
+    diffuse = np.full(len(g), ambient, np.float32)
+    highlight = None
+    for i, (direction, intensity) in enumerate(lights):
+        ld = _unit(direction, "light direction").astype(np.float32)
+        diffuse += np.float32(intensity) * np.clip(n @ ld, 0.0, None)
+        if i == 0 and specular > 0:  # Blinn-Phong highlight of the key (first) light only
+            h = _normalise(view + ld)
+            highlight = np.float32(specular * intensity) * np.clip(np.einsum("ij,ij->i", n, h), 0.0, None) ** \
+                np.float32(shininess)
+    rgb = att[:, 6:9] * diffuse[:, None]
+    if highlight is not None:
+        rgb += highlight[:, None]
+    return rgb, iz
 
 
 def _check_size(width, height, supersample):
@@ -527,7 +562,7 @@ def _camera_for(camera, points, width, height):
 def render(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_COLOR, background=(1.0, 1.0, 1.0),
            lights=DEFAULT_LIGHTS, ambient=0.22, specular=0.25, shininess=40.0, shading="smooth",
            supersample=1, polylines=None, meshes=None, edges=False, edge_color=(0.2, 0.2, 0.25),
-           line_bias=0.01, light=None) -> np.ndarray:
+           line_bias=0.01, light=None, cull_backfaces=False) -> np.ndarray:
     """Render shaded triangle meshes (and polylines) to an RGB image.
 
     Parameters
@@ -569,6 +604,10 @@ def render(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_CO
         Colour of those edges.
     line_bias : float
         Relative depth tolerance of depth-tested lines (0.01 = 1 % of the distance).
+    cull_backfaces : bool
+        Skip triangles facing away (faster, for closed meshes with outward,
+        counter-clockwise faces). Off by default: open surfaces, fins and
+        meshes of mixed winding are drawn from both sides with two-sided lighting.
 
     Returns
     -------
@@ -598,25 +637,37 @@ def render(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_CO
     iz = np.where(depth > 1e-9, 1.0 / np.where(depth > 1e-9, depth, 1.0), 0.0)
     sx = 0.5 * W + f * P[:, 0] * iz
     sy = 0.5 * H - f * P[:, 1] * iz
-    tri_img, coef = _rasterize(sx, sy, iz, F, W, H)
+    tri_img, coef = _rasterize(sx, sy, iz, F, W, H, cull_backfaces)
 
     R = cam.basis()
     N = vertex_normals(V, F) @ R.T if len(F) else np.zeros_like(V)
     face_n = None
     if shading == "flat" and len(F):
-        face_n = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
-    iz_img = np.zeros(H * W)
-    img = _shade(P, N, C, tri_img, coef, F, iz_img, W, H, bg, lights, ambient, specular, shininess,
-                 shading == "flat", face_n)
-    iz_img = iz_img.reshape(H, W)
+        face_n = _normalise(np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]]))
+    pix = np.flatnonzero(tri_img >= 0)
+    table = _face_table(P, N, C, coef, F, sx, sy, iz, face_n)
+    rgb, iz_pix = _shade(table[tri_img[pix]], (pix % W) + 0.5, (pix // W) + 0.5, lights, ambient, specular,
+                         shininess)
+    # 0..255 throughout; straight to uint8 when there is no supersampling to average
+    dtype = np.uint8 if ss == 1 else np.float32
+    img = np.empty((H * W, 3), dtype)
+    img[:] = np.rint(bg * 255.0)
+    img[pix] = np.clip(np.rint(rgb * 255.0), 0, 255) if ss == 1 else rgb * 255.0
+    img = img.reshape(H, W, 3)
+    if (edges and len(F)) or any(ln.depth_test for ln in lines):
+        iz_img = np.zeros(H * W)
+        iz_img[pix] = iz_pix
+        iz_img = iz_img.reshape(H, W)
+    else:
+        iz_img = None
     if edges and len(F):
         e = _edges(F)
         _draw_segments(img, iz_img, V[e[:, 0]], V[e[:, 1]], _rgb(edge_color, "edge_color"), 1.0, cam, W, H, ss,
                        line_bias, True, 0.55)
     _draw_polylines(img, iz_img, lines, cam, W, H, ss, line_bias)
     if ss > 1:
-        img = img.reshape(height, ss, width, ss, 3).mean(axis=(1, 3))
-    return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+        img = np.clip(np.rint(img.reshape(height, ss, width, ss, 3).mean(axis=(1, 3))), 0, 255).astype(np.uint8)
+    return img
 
 
 def _draw_segments(img, iz_img, a, b, color, width, cam, W, H, scale, bias, depth_test=True, alpha=1.0):
@@ -644,11 +695,13 @@ def _draw_segments(img, iz_img, a, b, color, width, cam, W, H, scale, bias, dept
         # 1/depth of the line at least that of the surface, within a relative tolerance
         visible = zz * (1.0 + bias) >= iz_img[py, px]
         px, py = px[visible], py[visible]
+    color = np.rint(np.asarray(color, float) * 255.0)  # images hold 0..255
     if alpha >= 1.0:
         img[py, px] = color
     else:
         flat = np.unique(py * W + px)  # blend each pixel once however many samples hit it
-        img.reshape(-1, 3)[flat] = (1 - alpha) * img.reshape(-1, 3)[flat] + alpha * np.asarray(color)
+        im = img.reshape(-1, 3)
+        im[flat] = np.rint((1 - alpha) * im[flat] + alpha * color)
 
 
 # --------------------------------------------------------------------------- optional VTK backend
@@ -657,7 +710,7 @@ def _draw_segments(img, iz_img, a, b, color, width, cam, W, H, scale, bias, dept
 def render_vtk(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_COLOR, background=(1.0, 1.0, 1.0),
                lights=DEFAULT_LIGHTS, ambient=0.22, specular=0.25, shininess=40.0, shading="smooth",
                supersample=1, polylines=None, meshes=None, edges=False, edge_color=(0.2, 0.2, 0.25),
-               line_bias=0.01, light=None) -> np.ndarray:
+               line_bias=0.01, light=None, cull_backfaces=False) -> np.ndarray:
     """:func:`render` through pyvista/VTK (off-screen, EGL or OSMesa); same signature and output.
 
     Needs ``pip install pyvista`` (about 0.8 GB). Lights follow VTK's own
@@ -686,7 +739,8 @@ def render_vtk(vertices, faces, camera=None, width=640, height=480, color=DEFAUL
             mesh.point_data["rgb"] = np.clip(C * 255, 0, 255).astype(np.uint8)
             pl.add_mesh(mesh, scalars="rgb", rgb=True, smooth_shading=(shading == "smooth"),
                         ambient=ambient, diffuse=0.85, specular=specular, specular_power=shininess,
-                        show_edges=bool(edges), edge_color=tuple(_rgb(edge_color, "edge_color")))
+                        show_edges=bool(edges), edge_color=tuple(_rgb(edge_color, "edge_color")),
+                        culling="back" if cull_backfaces else None)
         for line in lines:
             pts = line.points
             if line.closed and len(pts) > 2:
