@@ -1,0 +1,554 @@
+"""Skeleton-driven PDE bodies: skeleton pose -> skinned curves -> PDE grids -> mesh frames.
+
+A :class:`HumanBody` is a set of *parts*, each a chain of closed boundary curves
+(``3p + 1`` curves for p order-4 patches, all with the same K samples, metres,
+Y up, facing +Z) plus the skeleton that drives them:
+
+* a **root part** (the torso with the head) whose curves are all skinned;
+* **blended parts** (arms, legs): their first curve is not stored but drawn
+  in the (u, v) domain of one patch of their parent part (``blend_uv``, K
+  points) and *evaluated on the moved parent surface every frame*, so the
+  join is watertight (the paper's Fig. 2); their other curves are skinned;
+* **free parts** (feet): all curves skinned, overlapping another part.
+
+Every curve point is bound to up to four joints (linear-blend or
+dual-quaternion skinning of the *curves*, never of a dense mesh). Each frame the
+PDE surface of every patch is regenerated from the moved curves with one
+batched spectral solve (:class:`BatchSolver`, the multi-patch form of
+:class:`pdeanim.pde.solver.PatchSolver`: per frame one real FFT and two small
+matrix products for all patches together). The blend curves are a precomputed
+linear map of the parent patch's curves. The mesh topology is computed once at
+rest (:class:`pdeanim.pde.mesh.GridTopology`); a frame's vertices are a gather
+from its grids.
+
+Joint transforms follow :class:`pdeanim.motion.skeleton.Skeleton`: joint j's
+skinning matrix is ``G_j(t) G_j(rest)^-1``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import PdeanimError
+from ..pde.body import chain_patch_count
+from ..pde.mesh import grid_topology
+from ..pde.solver import SpectralSolver
+
+__all__ = ["BodyPart", "HumanBody", "BatchSolver", "proximity_weights", "skin_points",
+           "walker_metrics", "SKINNING"]
+
+SKINNING = ("lbs", "dqs")
+
+
+# --------------------------------------------------------------------------- batched solver
+
+class BatchSolver:
+    """Solve many order-4/6 patches of the same K on one (u, v) grid at once.
+
+    Parameters
+    ----------
+    order, smoothing, modes, K, remainder : as for :class:`~pdeanim.pde.solver.SpectralSolver`
+    u : (nu,) rows in [0, 1]
+    v : (nv,) columns in [0, 2π)
+
+    The result of :meth:`solve_curves` for patch b equals
+    ``PatchSolver(...).solve_curves(curves[b])`` to rounding.
+    """
+
+    def __init__(self, order, smoothing, modes, K, u, v, remainder=True, scale=None):
+        from ..pde.solver import default_scale, normalise_order
+
+        self.N = normalise_order(order)
+        self.spectral = SpectralSolver(self.N, smoothing, modes, K, remainder)
+        self.u = np.asarray(u, float)
+        self.v = np.asarray(v, float)
+        self.K = int(K)
+        self.scale = default_scale(self.N) if scale is None else scale
+        self._T = self.spectral.transfer(self.u)  # (nb, nu, 2N)
+        self._W = self.spectral.synthesis(self.v)  # (2nb, nv)
+        self._Tc = self._T.astype(complex)
+        self._on_samples = (self.v.size == self.K and bool(remainder)
+                            and np.allclose(self.v, 2 * np.pi * np.arange(self.K) / self.K))
+
+    def conditions(self, curves) -> np.ndarray:
+        """(..., 2N, K, 3) boundary conditions from (..., 2N, K, 3) position curves."""
+        c = curves
+        if self.N == 2:
+            s = float(self.scale)
+            return np.stack([c[..., 0, :, :], s * (c[..., 1, :, :] - c[..., 0, :, :]),
+                             c[..., 3, :, :], s * (c[..., 3, :, :] - c[..., 2, :, :])], axis=-3)
+        s1, s2 = (self.scale, self.scale * (self.scale - 1)) if np.ndim(self.scale) == 0 else self.scale
+        P0, P1, P2, P3, P4, P5 = (c[..., i, :, :] for i in range(6))
+        return np.stack([P0, s1 * (P1 - P0), s2 * (P2 - 2 * P1 + P0),
+                         P5, s1 * (P5 - P4), s2 * (P5 - 2 * P4 + P3)], axis=-3)
+
+    def solve_conditions(self, cond) -> np.ndarray:
+        """(B, nu, nv, 3) surfaces from (B, 2N, K, 3) conditions."""
+        B = cond.shape[0]
+        S = np.fft.rfft(cond, axis=2)  # (B, 2N, nb, 3)
+        nb = S.shape[2]
+        S = S.transpose(2, 1, 0, 3).reshape(nb, 2 * self.N, B * 3)  # (nb, 2N, B*3)
+        Y = self._Tc @ S  # (nb, nu, B*3)
+        nu = Y.shape[1]
+        if self._on_samples:
+            # the columns are the curves' own samples: the synthesis is an inverse real FFT
+            Y = np.ascontiguousarray(Y.transpose(1, 2, 0))  # (nu, B*3, nb)
+            X = np.fft.irfft(Y, n=self.K, axis=2)  # (nu, B*3, K)
+            return X.reshape(nu, B, 3, self.K).transpose(1, 0, 3, 2)
+        Z = np.concatenate([Y.real.reshape(nb, -1), Y.imag.reshape(nb, -1)], axis=0)
+        X = self._W.T @ Z  # (nv, nu*B*3)
+        return X.reshape(-1, nu, B, 3).transpose(2, 1, 0, 3)
+
+    def solve_curves(self, curves) -> np.ndarray:
+        """(B, nu, nv, 3) surfaces from (B, 2N, K, 3) position curves."""
+        return self.solve_conditions(self.conditions(np.asarray(curves, float)))
+
+    def point_map(self, u, v) -> np.ndarray:
+        """(P, 2N, K) matrix E with ``X(u_i, v_i) = Σ E[i] * curves`` for one patch's position curves.
+
+        The surface at fixed parameter points is linear in the curves, so the
+        blend curve of a child on a moving parent is one small product per frame.
+        """
+        u = np.atleast_1d(np.asarray(u, float))
+        v = np.atleast_1d(np.asarray(v, float))
+        n = 2 * self.N
+        T = self.spectral.transfer(u)  # (nb, P, 2N)
+        W = self.spectral.synthesis(v)  # (2nb, P)
+        nb = T.shape[0]
+        # impulse responses: curve c, sample k -> point i (x coordinate of a unit impulse)
+        imp = np.zeros((n * self.K, n, self.K, 3))
+        imp[np.arange(n * self.K), np.repeat(np.arange(n), self.K), np.tile(np.arange(self.K), n), 0] = 1.0
+        cond = self.conditions(imp)[..., 0]  # (nK, 2N, K)
+        S = np.fft.rfft(cond, axis=2)  # (nK, 2N, nb)
+        Y = np.einsum("npc,icn->inp", T, S)  # (nK, nb, P) complex
+        X = np.einsum("np,inp->ip", W[:nb], Y.real) + np.einsum("np,inp->ip", W[nb:], Y.imag)  # (nK, P)
+        return X.T.reshape(-1, n, self.K)
+
+
+# --------------------------------------------------------------------------- skinning
+
+def _segment_distance(p, a, b):
+    """(P, S) distance from points (P, 3) to segments a (S, 3) -> b (S, 3)."""
+    ab = b - a
+    L2 = np.maximum(np.sum(ab * ab, axis=1), 1e-18)
+    t = np.clip(np.einsum("psk,sk->ps", p[:, None, :] - a[None], ab) / L2, 0.0, 1.0)
+    q = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(p[:, None, :] - q, axis=2)
+
+
+def proximity_weights(points, segments, bones, power=6.0, max_influences=4):
+    """Skin weights of points from their distance to bone segments.
+
+    Parameters
+    ----------
+    points : (P, 3)
+    segments : (S, 2, 3)
+        Bone segments (joint -> its child), one per candidate bone.
+    bones : (S,) int
+        Joint index of each segment.
+    power : float
+        Weight ∝ d^-power: high powers give a tight blend at the joints.
+    max_influences : int
+
+    Returns
+    -------
+    joints : (P, max_influences) int, weights : (P, max_influences) float (rows sum to 1)
+    """
+    p = np.asarray(points, float).reshape(-1, 3)
+    seg = np.asarray(segments, float)
+    d = _segment_distance(p, seg[:, 0], seg[:, 1])  # (P, S)
+    d = np.maximum(d, 1e-4)
+    w = (d.min(axis=1, keepdims=True) / d) ** power
+    k = min(max_influences, w.shape[1])
+    order = np.argsort(-w, axis=1)[:, :k]
+    ww = np.take_along_axis(w, order, axis=1)
+    ww[ww < 1e-3] = 0.0
+    ww /= ww.sum(axis=1, keepdims=True)
+    jj = np.asarray(bones, np.int64)[order]
+    if k < max_influences:
+        pad = max_influences - k
+        jj = np.concatenate([jj, np.repeat(jj[:, :1], pad, 1)], 1)
+        ww = np.concatenate([ww, np.zeros((len(p), pad))], 1)
+    return jj, ww
+
+
+def _matrix_to_dq(M):
+    """Dual quaternions (..., 8) = (real w x y z, dual w x y z) of rigid (..., 3, 4) transforms."""
+    from .skeleton import matrix_to_quat, quat_mul
+
+    qr = matrix_to_quat(M[..., :3, :3])
+    t = np.concatenate([np.zeros(M.shape[:-2] + (1,)), M[..., :3, 3]], axis=-1)
+    qd = 0.5 * quat_mul(t, qr)
+    return np.concatenate([qr, qd], axis=-1)
+
+
+def skin_points(rest_points, joints, weights, skin_matrices, method="lbs"):
+    """Skin points with per-joint rigid transforms.
+
+    Parameters
+    ----------
+    rest_points : (P, 3)
+    joints, weights : (P, k)
+    skin_matrices : (F, J, 3, 4) or (F, J, 4, 4)
+        ``G_j(t) G_j(rest)^-1`` per frame and joint.
+    method : 'lbs' (linear blend) or 'dqs' (dual quaternion, Kavan et al. 2007)
+
+    Returns
+    -------
+    (F, P, 3)
+    """
+    M = np.asarray(skin_matrices, float)[..., :3, :]
+    p = np.asarray(rest_points, float)
+    F = M.shape[0]
+    if method == "lbs":
+        out = np.empty((F, len(p), 3))
+        for f in range(F):
+            B = np.einsum("pk,pkab->pab", weights, M[f][joints])  # (P, 3, 4)
+            out[f] = np.einsum("pab,pb->pa", B[..., :3], p) + B[..., 3]
+        return out
+    if method == "dqs":
+        from .skeleton import quat_conj, quat_mul, quat_to_matrix
+
+        dq = _matrix_to_dq(M)  # (F, J, 8)
+        out = np.empty((F, len(p), 3))
+        for f in range(F):
+            q = dq[f][joints]  # (P, k, 8)
+            sign = np.sign(np.sum(q[:, :, :4] * q[:, :1, :4], axis=2))
+            sign[sign == 0] = 1.0
+            b = np.einsum("pk,pkc->pc", weights * sign, q)
+            n = np.linalg.norm(b[:, :4], axis=1, keepdims=True)
+            b = b / n
+            R = quat_to_matrix(b[:, :4])
+            t = 2.0 * quat_mul(b[:, 4:], quat_conj(b[:, :4]))[:, 1:]
+            out[f] = np.einsum("pab,pb->pa", R, p) + t
+        return out
+    raise PdeanimError(f"unknown skinning {method!r}; valid: {', '.join(SKINNING)}")
+
+
+# --------------------------------------------------------------------------- the body
+
+@dataclass
+class BodyPart:
+    """One chain of curves of a :class:`HumanBody`.
+
+    Attributes
+    ----------
+    name : str
+    curves : (C, K, 3)
+        Rest curves, C = 3p + 1. For a blended part curve 0 is replaced by the
+        blend curve evaluated on the parent (the stored one is its rest value).
+    parent : str or None
+        Name of the part it is blended to (None: root or free part).
+    parent_patch : int
+        Patch of the parent holding the blend curve.
+    blend_uv : (K, 2) or None
+        The blend curve in that patch's (u, v) domain.
+    joints, weights : (C, K, 4)
+        Skin binding of every curve point.
+    role : str
+        'torso', 'arm', 'leg', 'foot', ... (free text used by metrics: 'foot' parts give the soles).
+    side : str
+        'l', 'r' or ''.
+    """
+
+    name: str
+    curves: np.ndarray
+    parent: str | None = None
+    parent_patch: int = 0
+    blend_uv: np.ndarray | None = None
+    joints: np.ndarray | None = None
+    weights: np.ndarray | None = None
+    role: str = ""
+    side: str = ""
+
+    @property
+    def n_patches(self) -> int:
+        return chain_patch_count(len(self.curves), 4)
+
+
+@dataclass
+class HumanBody:
+    """A skeleton-driven multi-part PDE body (see the module docstring).
+
+    Parameters
+    ----------
+    skeleton : pdeanim.motion.skeleton.Skeleton
+    parts : list of BodyPart (parents before children)
+    grid : (NU, NV)
+        Per patch, NV counting the seam column; NV − 1 must equal K.
+    smoothing : float
+    metadata : dict
+    """
+
+    skeleton: object
+    parts: list
+    grid: tuple = (41, 41)
+    smoothing: float = 1.0
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.grid = (int(self.grid[0]), int(self.grid[1]))
+        Ks = {p.curves.shape[1] for p in self.parts}
+        if len(Ks) != 1:
+            raise PdeanimError(f"HumanBody: every part needs the same K samples per curve, got {sorted(Ks)}")
+        self.K = Ks.pop()
+        names = [p.name for p in self.parts]
+        self._index = {n: i for i, n in enumerate(names)}
+        for i, p in enumerate(self.parts):
+            if p.parent is not None and self._index.get(p.parent, i) >= i:
+                raise PdeanimError(f"HumanBody: part {p.name!r} is blended to {p.parent!r}, which must be "
+                                   f"listed before it; parts: {names}")
+            if p.joints is None or p.weights is None:
+                raise PdeanimError(f"HumanBody: part {p.name!r} has no skin binding")
+        self._setup()
+
+    # -- precomputation -------------------------------------------------------------------
+    def set_grid(self, grid):
+        """Change the per-patch grid (recomputes the solver and the topology)."""
+        self.grid = (int(grid[0]), int(grid[1]))
+        self._setup()
+
+    def _setup(self):
+        nu, nv = self.grid
+        K = self.K
+        u = np.linspace(0.0, 1.0, nu)
+        # columns: the K curve samples (so a blended part's first row lies on its parent exactly),
+        # or an (nv-1)-column resampling when the grid asks for another count
+        ncol = nv - 1
+        v = 2 * np.pi * np.arange(ncol) / ncol
+        self.solver = BatchSolver(2, self.smoothing, None, K, u, v)
+        self._blend_solver = BatchSolver(2, self.smoothing, None, K, u, 2 * np.pi * np.arange(K) / K)
+        # flat skin arrays over all curve points
+        self._offsets = []  # start index of each part's points
+        pts, jj, ww = [], [], []
+        off = 0
+        for p in self.parts:
+            self._offsets.append(off)
+            pts.append(p.curves.reshape(-1, 3))
+            jj.append(p.joints.reshape(-1, p.joints.shape[-1]))
+            ww.append(p.weights.reshape(-1, p.weights.shape[-1]))
+            off += p.curves.shape[0] * K
+        self._rest_points = np.concatenate(pts)
+        self._joints = np.concatenate(jj)
+        self._weights = np.concatenate(ww)
+        self._patch_start = np.cumsum([0] + [p.n_patches for p in self.parts])
+        self._blend_maps = {}
+        for i, p in enumerate(self.parts):
+            if p.parent is not None:
+                self._blend_maps[i] = self.solver.point_map(p.blend_uv[:, 0], p.blend_uv[:, 1])  # (K, 4, K)
+        G = self.skeleton.fk(self.skeleton.rest_rotations(1))[0]
+        self._rest_inv = np.linalg.inv(G)
+        grids = self._grids_from_curves(self.rest_curves())
+        self.topology = grid_topology(grids)
+        self.faces = self.topology.faces
+        self.part_of_vertex = self.topology.part
+
+    def rest_curves(self) -> list:
+        """Per-part rest curves (C, K, 3) with blend curves evaluated on the rest parents."""
+        return self._assemble([p.curves.copy() for p in self.parts])
+
+    def _assemble(self, curves):
+        """Replace curve 0 of every blended part by its blend curve on the (moved) parent."""
+        for i, p in enumerate(self.parts):
+            if p.parent is None:
+                continue
+            j = self._index[p.parent]
+            k = p.parent_patch
+            pc = curves[j][3 * k:3 * k + 4]  # (4, K, 3)
+            curves[i][0] = np.einsum("ick,ckd->id", self._blend_maps[i], pc)
+        return curves
+
+    def _grids_from_curves(self, curves, stacked=True):
+        sets = []
+        for c in curves:
+            p = chain_patch_count(len(c), 4)
+            sets.extend(c[3 * k:3 * k + 4] for k in range(p))
+        X = self.solver.solve_curves(np.stack(sets))  # (B, nu, ncol, 3)
+        out = []
+        for i in range(len(self.parts)):
+            a, b = self._patch_start[i], self._patch_start[i + 1]
+            g = [X[a]] + [X[k][1:] for k in range(a + 1, b)]
+            out.append(np.concatenate(g, axis=0))
+        return out
+
+    # -- evaluation -------------------------------------------------------------------------
+    @property
+    def n_vertices(self) -> int:
+        return len(self.topology.take)
+
+    @property
+    def part_names(self) -> list:
+        return [p.name for p in self.parts]
+
+    def rest_vertices(self) -> np.ndarray:
+        return self.topology.vertices(self._grids_from_curves(self.rest_curves()))
+
+    def skin_matrices(self, rotations, root_translation=None) -> np.ndarray:
+        """(F, J, 4, 4) ``G(t) G(rest)^-1``."""
+        G = self.skeleton.fk(rotations, root_translation)
+        return G @ self._rest_inv
+
+    def skinned_curves(self, skin_matrices, skinning="lbs") -> np.ndarray:
+        """(F, P, 3) all curve points, moved (before blend curves are re-evaluated)."""
+        if skinning not in SKINNING:
+            raise PdeanimError(f"unknown skinning {skinning!r}; valid: {', '.join(SKINNING)}")
+        return skin_points(self._rest_points, self._joints, self._weights, skin_matrices, skinning)
+
+    def frame_curves(self, points) -> list:
+        """Split flat skinned points (P, 3) into per-part curves and re-evaluate the blends."""
+        K = self.K
+        curves = []
+        for i, p in enumerate(self.parts):
+            a = self._offsets[i]
+            curves.append(points[a:a + p.curves.shape[0] * K].reshape(-1, K, 3))
+        return self._assemble(curves)
+
+    def frames(self, rotations, root_translation=None, skinning="lbs", progress=False,
+               return_spine=False):
+        """Mesh vertices of every frame.
+
+        Parameters
+        ----------
+        rotations : (F, J, 3, 3) local joint rotations
+        root_translation : (F, 3), optional
+        skinning : 'lbs' or 'dqs'
+        progress : bool
+            Print a progress line on stderr.
+
+        Returns
+        -------
+        (F, V, 3) vertices (and the (F, S, 3) torso spine with ``return_spine``).
+        """
+        M = self.skin_matrices(rotations, root_translation)
+        F = M.shape[0]
+        V = self.n_vertices
+        out = np.empty((F, V, 3))
+        spine = []
+        t0 = time.perf_counter()
+        for f in range(F):
+            pts = self.skinned_curves(M[f:f + 1], skinning)[0]
+            grids = self._grids_from_curves(self.frame_curves(pts))
+            out[f] = self.topology.vertices(grids)
+            if return_spine:
+                spine.append(grids[0].mean(axis=1))
+            if progress and (f % 10 == 9 or f == F - 1):
+                el = time.perf_counter() - t0
+                print(f"\r  PDE body frames {f + 1}/{F} ({el:.1f} s)", end="" if f < F - 1 else "\n",
+                      file=sys.stderr, flush=True)
+        if return_spine:
+            return out, np.stack(spine)
+        return out
+
+    def sole_vertices(self, side: str, height: float = 0.01) -> np.ndarray:
+        """Indices of the vertices of the ``side`` foot within ``height`` of its lowest rest vertex."""
+        rest = self.rest_vertices()
+        ids = [i for i, p in enumerate(self.parts) if p.role == "foot" and p.side == side]
+        if not ids:
+            raise PdeanimError(f"this body has no foot part on side {side!r}")
+        mask = np.isin(self.part_of_vertex, ids)
+        y = rest[:, 1]
+        low = y[mask].min()
+        return np.nonzero(mask & (y <= low + height))[0]
+
+    def foot_vertices(self, side: str) -> np.ndarray:
+        ids = [i for i, p in enumerate(self.parts) if p.role == "foot" and p.side == side]
+        return np.nonzero(np.isin(self.part_of_vertex, ids))[0]
+
+
+# --------------------------------------------------------------------------- walker metrics
+
+def _intervals(flags):
+    """Runs of True in a cyclic bool array: list of index arrays."""
+    flags = np.asarray(flags, bool)
+    n = flags.size
+    if flags.all():
+        return [np.arange(n)]
+    if not flags.any():
+        return []
+    start = int(np.argmin(flags))  # a False frame: runs do not wrap across it
+    order = (np.arange(n) + start) % n
+    runs, cur = [], []
+    for i in order:
+        if flags[i]:
+            cur.append(i)
+        elif cur:
+            runs.append(np.array(cur))
+            cur = []
+    if cur:
+        runs.append(np.array(cur))
+    return runs
+
+
+def walker_metrics(frames, soles: dict, fps: float, treadmill_velocity=(0.0, 0.0, 0.0),
+                   contact_height=0.005, floor=0.0, forward_offset=(0.0, 0.0, 0.0)) -> dict:
+    """Gait metrics measured on mesh vertices (the way an outside tool sees the .glb).
+
+    Parameters
+    ----------
+    frames : (F, V, 3) one cycle on [0, T)
+    soles : dict side -> (n,) vertex indices of that foot's sole
+    fps : float
+    treadmill_velocity : (3,)
+        Added as ``v t`` to make an in-place cycle's planted foot stationary.
+    contact_height : float
+        A foot is in contact when its lowest sole vertex is within this of the floor (m).
+    forward_offset : (3,)
+        Root advance per cycle (frame F = frame 0 + offset), for slide across the seam.
+
+    Returns
+    -------
+    dict with per-foot stance fractions, double support and flight fractions,
+    ground penetration (max depth of any sole vertex below the floor, m),
+    foot slide per step (m, horizontal motion of the lowest sole vertices
+    while in contact, treadmill frame), steps per minute, step length.
+    """
+    X = np.asarray(frames, float)
+    F = X.shape[0]
+    t = np.arange(F) / fps
+    vel = np.asarray(treadmill_velocity, float)
+    W = X + t[:, None, None] * vel  # world frame
+    off = np.asarray(forward_offset, float) + vel * F / fps
+    out = {"frames": F, "fps": float(fps), "period_s": F / fps}
+    contact = {}
+    pen = 0.0
+    slides = []
+    for side, idx in soles.items():
+        y = X[:, idx, 1] - floor
+        pen = max(pen, float(max(0.0, -y.min())))
+        low = y.min(axis=1)
+        c = low <= contact_height
+        contact[side] = c
+        out[f"stance_{side}"] = float(c.mean())
+        side_slides = []
+        for run in _intervals(c):
+            # slip of the sole vertices touching the floor in both of two consecutive frames
+            total = 0.0
+            for i0, i1 in zip(run[:-1], run[1:]):
+                both = (y[i0] <= contact_height) & (y[i1] <= contact_height)
+                if not both.any():
+                    continue
+                shift = off[[0, 2]] if i1 < i0 else 0.0  # across the cycle seam
+                d = W[i1, idx[both]][:, [0, 2]] + shift - W[i0, idx[both]][:, [0, 2]]
+                total += float(np.linalg.norm(d, axis=1).mean())
+            side_slides.append(total)
+        slides.extend(side_slides)
+        out[f"steps_{side}"] = len(side_slides)
+    both = contact.get("l", np.zeros(F, bool)) & contact.get("r", np.zeros(F, bool))
+    none = ~contact.get("l", np.zeros(F, bool)) & ~contact.get("r", np.zeros(F, bool))
+    out["double_support"] = float(both.mean())
+    out["flight"] = float(none.mean())
+    out["flight_phases"] = len(_intervals(none))
+    out["double_support_phases"] = len(_intervals(both))
+    out["penetration_m"] = pen
+    out["slide_per_step_m_max"] = float(max(slides)) if slides else 0.0
+    out["slide_per_step_m_mean"] = float(np.mean(slides)) if slides else 0.0
+    steps = sum(out.get(f"steps_{s}", 0) for s in soles)
+    out["cadence_steps_per_min"] = steps / (F / fps) * 60.0
+    speed = float(np.linalg.norm(off[[0, 2]])) / (F / fps)
+    out["speed_m_s"] = speed
+    out["step_length_m"] = speed * (F / fps) / steps if steps else 0.0
+    return out
