@@ -147,7 +147,7 @@ def _cyclic_speed(P, fps, cyclic, ground_velocity):
 
 
 def foot_contacts(points, fps, floor=0.0, height_tol=0.004, speed_tol=0.1, ground_velocity=None,
-                  cyclic=True):
+                  cyclic=True, min_duration=0.0):
     """Contact flags of one foot.
 
     Parameters
@@ -165,6 +165,9 @@ def foot_contacts(points, fps, floor=0.0, height_tol=0.004, speed_tol=0.1, groun
         Treadmill velocity for in-place cycles.
     cyclic : bool
         Frames are one cycle on [0, T) (wrap the differences).
+    min_duration : float
+        Seconds; gaps in the foot's contact shorter than this are filled and contacts
+        shorter than this dropped (mocap noise and toe scuffs; about 0.15 s). Default 0.
 
     Returns
     -------
@@ -175,7 +178,23 @@ def foot_contacts(points, fps, floor=0.0, height_tol=0.004, speed_tol=0.1, groun
         raise PdeanimError(f"foot_contacts: points must be (F, P, 3), got {P.shape}")
     spd = _cyclic_speed(P, fps, cyclic, ground_velocity)
     per = (P[..., 1] - floor < height_tol) & (spd < speed_tol)
-    return per.any(axis=1), per
+    foot = per.any(axis=1)
+    n = int(round(min_duration * fps))
+    if n > 0:
+        foot = _debounce(foot, n, cyclic)
+    return foot, per
+
+
+def _debounce(flags, n, cyclic):
+    f = np.array(flags, dtype=bool)
+    for value in (False, True):  # fill short gaps, then drop short contacts
+        runs = _runs(f == value, cyclic)
+        if len(runs) <= 1 and value is False and f.all():
+            continue
+        for s, length in runs:
+            if length < n and length < f.size:
+                f[(s + np.arange(length)) % f.size] = not value
+    return f
 
 
 def _runs(flags, cyclic=True):
@@ -255,7 +274,8 @@ def cadence(contacts_left, contacts_right, period: float) -> float:
 
 
 def gait_summary(left_points, right_points, fps, *, kind="walk", ground_velocity=None, speed=None,
-                 height=1.75, floor=0.0, pelvis=None, height_tol=0.004, speed_tol=0.1) -> dict:
+                 height=1.75, floor=0.0, pelvis=None, height_tol=0.004, speed_tol=0.1,
+                 min_duration=0.0) -> dict:
     """All gait metrics of one cycle and whether each is in the published range.
 
     Parameters
@@ -273,6 +293,8 @@ def gait_summary(left_points, right_points, fps, *, kind="walk", ground_velocity
         Body height for the normalised step length.
     pelvis : (F, 3), optional
         Pelvis (root joint) positions for the vertical excursion.
+    height_tol, speed_tol, min_duration : float
+        Contact thresholds (:func:`foot_contacts`); for mocap about 0.03 m, 0.5 m/s, 0.15 s.
     """
     if kind not in PUBLISHED:
         raise PdeanimError(f"gait_summary: unknown kind {kind!r}; valid: {', '.join(PUBLISHED)}")
@@ -280,7 +302,8 @@ def gait_summary(left_points, right_points, fps, *, kind="walk", ground_velocity
     Rp = np.asarray(right_points, dtype=float)
     F = Lp.shape[0]
     T = F / fps
-    kw = dict(floor=floor, height_tol=height_tol, speed_tol=speed_tol, ground_velocity=ground_velocity)
+    kw = dict(floor=floor, height_tol=height_tol, speed_tol=speed_tol, ground_velocity=ground_velocity,
+              min_duration=min_duration)
     lc, lpp = foot_contacts(Lp, fps, **kw)
     rc, rpp = foot_contacts(Rp, fps, **kw)
     out = contact_phases(lc, rc)

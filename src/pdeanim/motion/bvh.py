@@ -21,7 +21,8 @@ corrected by a constant per-joint rotation computed from the two rest poses:
 for our joint ``j`` mapped to their joint ``k``, ``A_j`` rotates our rest bone
 frame (towards the first mapped child, twist from the vector between the
 other two mapped children where there are three, e.g. the hips) onto theirs,
-and ``G_ours[j](t) = G_theirs[k](t) @ A_j``. Our bone directions then follow
+and ``G_ours[j](t) = G_theirs[k](t) @ A_j``. The feet and toes are the exception
+(``rest_equivalent``): both rest poses stand flat-footed, so ``A = I`` there. Our bone directions then follow
 the source bone directions, whatever the two rest poses are (CMU's T-pose with
 splayed legs against our arms-down rest pose). Joints without a mapped child
 inherit their parent's correction. The root path is scaled by the ratio of the
@@ -394,7 +395,14 @@ def _frame(primary, secondary=None):
     return np.stack([a, b, np.cross(a, b)], axis=1)
 
 
-def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: bool = True) -> Motion:
+#: Joints whose rest orientation is taken to be the same in both skeletons (feet flat on
+#: the floor in both rest poses), so the correction is the identity rather than the
+#: bone-direction match (the CMU foot bone points 7 degrees down, ours 17.5).
+REST_EQUIVALENT = ("l_foot", "r_foot", "l_toe", "r_toe")
+
+
+def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: bool = True,
+             rest_equivalent=REST_EQUIVALENT) -> Motion:
     """Retarget a BVH clip onto ``skeleton`` (default :func:`human_skeleton`).
 
     Parameters
@@ -404,8 +412,11 @@ def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: b
     mapping : dict, str or Path, optional
         ``{their_name: our_name}`` (a dict or a JSON file). Default: the CMU names
         (:data:`~pdeanim.motion.skeleton.CMU_NAMES`).
+    rest_equivalent : sequence of str
+        Our joints whose rest orientation matches the source's (identity correction);
+        default the feet and toes.
     ground : bool
-        Shift the clip vertically so the 2nd percentile of the lowest sole point per frame
+        Shift the clip vertically so the 10th percentile of the lowest sole point per frame
         is on y = 0 (needs the built-in sole joints; skipped if absent).
 
     Returns
@@ -451,6 +462,9 @@ def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: b
             A[j] = A[p] if p >= 0 else np.eye(3)
             continue
         k = ours_to_theirs[name]
+        if name in rest_equivalent:
+            A[j] = np.eye(3)
+            continue
         kids = [c for c in sk.children(j) if sk.names[c] in ours_to_theirs]
         if not kids:
             A[j] = A[p] if p >= 0 else np.eye(3)
@@ -507,7 +521,7 @@ def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: b
     if ground and soles:
         P = sk.positions(Ro, root_translation)
         low = P[:, soles, 1].min(axis=1)
-        shift = -float(np.percentile(low, 2.0))
+        shift = -float(np.percentile(low, 10.0))
         root_translation = root_translation + [0.0, shift, 0.0]
     meta = {"source": bvh.path, "scale": bvh.scale, "leg_ratio": ratio, "ground_shift_m": shift,
             "mapped": {k: bvh.names[v] for k, v in ours_to_theirs.items()}}
