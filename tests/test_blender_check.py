@@ -137,10 +137,18 @@ def test_synthetic_glb_pc2_mdd_in_blender(blender, synthetic, tmp_path):
     # a point cache does not wrap by itself: past the last sample Blender holds it
     assert p["after_end"]["error_vs_last_frame"] <= TOL * L
     assert g["blender_vertices"] == V
+    # after the closing key Blender holds it, i.e. frame 0
+    assert g["after_end"]["error_vs_frame0"] <= TOL * L
     # the MDD flavour of the same cache
     rc, rep2, out = run_check(blender, tmp_path, anim.frames, "--mdd", mdd, "--obj", mdd_obj, name="mdd")
     assert rc == 0, out
     assert_report(rep2, L)
+    # and the .gltf flavour of the glb (JSON, buffer as a base64 data URI)
+    (gltf,) = write_animation(tmp_path / "swim.gltf", anim)
+    rc, rep3, out = run_check(blender, tmp_path, anim.frames, "--glb", gltf, "--no-default-scene", name="gltf")
+    assert rc == 0, out
+    assert_report(rep3, L)
+    assert rep3["checks"]["glb"]["keys"] == F + 1
 
 
 def test_check_catches_a_shifted_loop(blender, synthetic, tmp_path):
@@ -197,10 +205,16 @@ def _swim_cli_available() -> bool:
 
 
 @pytest.mark.skipif(not _swim_cli_available(), reason="pdeanim swim (src/pdeanim/cli/swim.py) is not written yet")
-def test_pdeanim_swim_output_in_blender(blender, tmp_path):
-    # the documented command, as a user runs it; the .npz of the same run gives the frames
-    cmd = [sys.executable, "-m", "pdeanim", "swim", "--species", "eel"]
-    outputs = {ext: tmp_path / f"eel{ext}" for ext in (".glb", ".pc2", ".npz")}
+@pytest.mark.parametrize("species, extra, exts", [
+    ("eel", [], (".glb", ".pc2", ".npz")),                   # lateral bending (X-Z plane)
+    ("dolphin", ["--model", "paper"], (".glb", ".npz")),      # dorso-ventral bending (Y-Z plane)
+])
+def test_pdeanim_swim_output_in_blender(blender, tmp_path, species, extra, exts):
+    # the documented command, as a user runs it (small: 8 frames at 8 fps, 21x21 grid);
+    # the .npz of an identical run gives the frames
+    cmd = [sys.executable, "-m", "pdeanim", "swim", "--species", species, *extra,
+           "--frames", "8", "--fps", "8", "--grid", "21x21", "--quiet"]
+    outputs = {ext: tmp_path / f"{species}{ext}" for ext in exts}
     for path in outputs.values():
         r = subprocess.run(cmd + ["-o", str(path)], capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stdout + r.stderr
@@ -208,8 +222,32 @@ def test_pdeanim_swim_output_in_blender(blender, tmp_path):
 
     anim = load_animation(outputs[".npz"])
     L = body_length(anim.frames)
-    rc, rep, out = run_check(blender, tmp_path, anim.frames, "--glb", outputs[".glb"],
-                             "--pc2", outputs[".pc2"], "--obj", tmp_path / "eel.obj")
+    args = ["--glb", outputs[".glb"]]
+    if ".pc2" in outputs:
+        args += ["--pc2", outputs[".pc2"], "--obj", tmp_path / f"{species}.obj"]
+    rc, rep, out = run_check(blender, tmp_path, anim.frames, *args)
     assert rc == 0, out
     assert_report(rep, L)
-    assert rep["checks"]["glb"]["keys"] == anim.n_frames + 1
+    g = rep["checks"]["glb"]
+    assert g["keys"] == anim.n_frames + 1 and g["key_timing_error_frames"] < 1e-3
+    assert g["blender_vertices"] == anim.n_vertices
+
+
+def test_skinned_glb_in_blender(blender, tmp_path):
+    # the walkers' format: Blender's armature + ARMATURE modifier at the keys = our reader's frames
+    from test_io_gltf import _bar_rig
+
+    from pdeanim.io.gltf import read_glb_animation, write_skinned_glb
+
+    rig = _bar_rig(8)
+    glb = write_skinned_glb(tmp_path / "bar.glb", **rig)
+    frames = read_glb_animation(glb)[0]
+    np.testing.assert_allclose(frames[-1], frames[0], atol=1e-6)  # closing key = frame 0
+    rc, rep, out = run_check(blender, tmp_path, frames[:-1], "--glb", glb, name="skin")
+    assert rc == 0, out
+    L = body_length(frames)
+    for name in ("glb", "glb_default_scene"):
+        r = rep["checks"][name]
+        assert r["kind"] == "skin" and r["bones"] == 4 and r["midpoint_max_error"] is None
+        assert r["keys"] == 9 and r["key_timing_error_frames"] < 1e-3
+        assert r["max_error"] <= TOL * L, (name, r["max_error"])

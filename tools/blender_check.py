@@ -17,6 +17,8 @@ array or a pdeanim ``.npz`` archive (its ``frames``). What is checked:
   Y-up: glTF (x, y, z) = Blender (x, z, -y)) against frame k mod F. Also the mid-points
   k + 1/2 against the mean of frames k and k+1 mod F (LINEAR keys; the last segment is
   the wrap F-1 -> 0), and that the importer put key k at scene frame k.
+  A skinned .glb (armature) is checked at the keys only (its vertices are not linear
+  between keys).
 * ``glb_default_scene``: the same in Blender's default 24 fps scene, as a user who just
   opens the file gets it: the importer puts time t at frame t x 24, so the keys are
   evaluated at (sub)frames k x 24 / fps.
@@ -123,7 +125,10 @@ def reset_scene(fps: float) -> "bpy.types.Scene":
 
 
 def mesh_objects() -> list:
-    return [ob for ob in bpy.data.objects if ob.type == "MESH"]
+    """The imported mesh objects; the glTF importer's bone-shape helper (its 'Icosphere' in the
+    collection 'glTF_not_exported') is not one of the file's."""
+    return [ob for ob in bpy.data.objects if ob.type == "MESH"
+            and not any(c.name.startswith("glTF_not_exported") for c in ob.users_collection)]
 
 
 def evaluated_vertices(ob) -> np.ndarray:
@@ -201,15 +206,20 @@ def check_glb(path: Path, frames: np.ndarray, fps: float, scene_fps: float | Non
         raise CheckError(f"{path}: Blender imported {len(ob.data.vertices)} vertices, the frames have {V} "
                          "(the importer drops vertices that no triangle uses)")
     keys = ob.data.shape_keys
+    armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]
     report["shape_keys"] = 0 if keys is None else len(keys.key_blocks) - 1
+    report["kind"] = "morph" if report["shape_keys"] else ("skin" if armatures else "static")
+    if armatures:
+        report["bones"] = sum(len(a.data.bones) for a in armatures)
     expected_frames = np.arange(F + 1) / fps * rate
     if F > 1:
-        if keys is None or keys.animation_data is None or keys.animation_data.action is None:
-            raise CheckError(f"{path}: Blender found no shape-key animation")
-        action = keys.animation_data.action
-        report["action"] = action.name
-        report["action_frame_range"] = [float(x) for x in action.frame_range]
-        fcurves = action_fcurves(action)
+        actions = list(bpy.data.actions)
+        if not actions:
+            raise CheckError(f"{path}: Blender found no animation (no action) in a file of {F} frames")
+        report["actions"] = [a.name for a in actions]
+        report["action_frame_range"] = [float(min(a.frame_range[0] for a in actions)),
+                                        float(max(a.frame_range[1] for a in actions))]
+        fcurves = [fc for a in actions for fc in action_fcurves(a)]
         report["fcurves"] = len(fcurves)
         key_frames = np.unique(np.round(np.concatenate(
             [[kp.co[0] for kp in fc.keyframe_points] for fc in fcurves]), 4))
@@ -219,22 +229,29 @@ def check_glb(path: Path, frames: np.ndarray, fps: float, scene_fps: float | Non
             report["key_timing_error_frames"] = float(np.abs(key_frames - expected_frames).max())
         else:
             report["key_timing_error_frames"] = None
-    errs, mids = [], []
+    errs, errs32, mids = [], [], []
+    frames32 = frames.astype(np.float32).astype(float)  # what the file stores
     for k in range(F + 1):
         set_frame(scene, expected_frames[k])
         got = evaluated_vertices(ob)
         if k == 0:
             report["frame0_diagnosis"] = diagnose(got, frames[0])
         errs.append(compare(got, frames[k % F]))
-    if F > 1:
+        errs32.append(compare(got, frames32[k % F]))
+    if F > 1 and report["kind"] == "morph":  # morph positions are linear between keys; a skin's are not
         for k in range(F):
             set_frame(scene, 0.5 * (expected_frames[k] + expected_frames[k + 1]))
             mids.append(compare(evaluated_vertices(ob), 0.5 * (frames[k] + frames[(k + 1) % F])))
+    if F > 1:  # past the closing key the F-curves hold it (constant extrapolation): frame 0
+        set_frame(scene, expected_frames[F] + 0.5 * expected_frames[F // 2])
+        report["after_end"] = {"frame": float(expected_frames[F] + 0.5 * expected_frames[F // 2]),
+                               "error_vs_frame0": compare(evaluated_vertices(ob), frames[0])}
     report["max_error_per_frame"] = errs
     report["max_error"] = max(errs)
+    report["max_error_vs_float32_frames"] = max(errs32)
     report["closing_key_error"] = errs[-1]
     report["midpoint_max_error_per_segment"] = mids
-    report["midpoint_max_error"] = max(mids) if mids else 0.0
+    report["midpoint_max_error"] = max(mids) if mids else None
     return report
 
 
@@ -268,10 +285,13 @@ def check_cache(kind: str, cache: Path, obj: Path, frames: np.ndarray, fps: floa
                           "play_mode": mod.play_mode, "frame_start": mod.frame_start,
                           "forward_axis": mod.forward_axis, "up_axis": mod.up_axis,
                           "interpolation": mod.interpolation}
-    errs, mids = [], []
+    errs, errs32, mids = [], [], []
+    frames32 = frames.astype(np.float32).astype(float)
     for k in range(F):
         set_frame(scene, k)
-        errs.append(compare(evaluated_vertices(ob), frames[k]))
+        got = evaluated_vertices(ob)
+        errs.append(compare(got, frames[k]))
+        errs32.append(compare(got, frames32[k]))
     for k in range(F - 1):
         set_frame(scene, k + 0.5)
         mids.append(compare(evaluated_vertices(ob), 0.5 * (frames[k] + frames[k + 1])))
@@ -281,6 +301,7 @@ def check_cache(kind: str, cache: Path, obj: Path, frames: np.ndarray, fps: floa
                            "error_vs_last_frame": compare(after, frames[F - 1])}
     report["max_error_per_frame"] = errs
     report["max_error"] = max(errs)
+    report["max_error_vs_float32_frames"] = max(errs32)
     report["midpoint_max_error"] = max(mids) if mids else 0.0
     return report
 
@@ -332,16 +353,18 @@ def main(argv=None) -> int:
     print(f"Blender {report['blender']}: {report['frames']} frames x {report['vertices']} vertices, "
           f"fps {fps:g}, L = {size:.6g}, limit {limit:.3g}")
     for name, r in report["checks"].items():
-        worst = max(r["max_error"], r["midpoint_max_error"])
+        mid = r["midpoint_max_error"]
+        mid_text = "-" if mid is None else f"{mid:.3g}"
+        worst = max(r["max_error"], mid or 0.0)
         passed = worst <= limit
         ok &= passed
         extra = ""
         if "closing_key_error" in r:
             extra = f", closing key {r['closing_key_error']:.3g}, key timing {r.get('key_timing_error_frames')}"
-        if "after_end" in r:
+        if "after_end" in r and "closing_key_error" not in r:
             extra = f", frame F shows frame F-1 ({r['after_end']['error_vs_last_frame']:.3g})"
         print(f"  {name:18s} max {r['max_error']:.3g} (= {r['max_error'] / size:.3g} L), "
-              f"mid-frames {r['midpoint_max_error']:.3g}{extra}  {'ok' if passed else 'FAIL'}")
+              f"mid-frames {mid_text}{extra}  {'ok' if passed else 'FAIL'}")
     report["passed"] = bool(ok)
     if args.json:
         args.json.write_text(json.dumps(report, indent=1))
