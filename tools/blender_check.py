@@ -5,7 +5,8 @@ cannot share pdeanim's environment; this script imports only the standard librar
 bpy, never pdeanim)::
 
     .venv-blender/bin/python tools/blender_check.py --frames X.npy --glb X.glb \\
-        [--pc2 X.pc2] [--mdd X.mdd] [--obj X.obj] [--fps FPS] [--json OUT.json] [--tolerance 1e-6]
+        [--pc2 X.pc2] [--mdd X.mdd] [--obj X.obj] [--normals N.npy] [--fps FPS] [--json OUT.json]
+        [--tolerance 1e-6] [--no-default-scene]
 
 ``--frames`` holds the expected (F, V, 3) frames on [0, T) in glTF axes (Y up), as a ``.npy``
 array or a pdeanim ``.npz`` archive (its ``frames``). What is checked:
@@ -26,6 +27,9 @@ array or a pdeanim ``.npz`` archive (its ``frames``). What is checked:
   becomes a +90 degree X rotation in ``matrix_world``, the vertices stay as written), a
   MESH_CACHE modifier on the cache, frame_start 0, then frames k = 0..F-1 against frame k,
   and frame F (past the last sample) reported as ``after_end``.
+* with ``--normals`` (F, V, 3): the angle between Blender's evaluated corner normals and
+  these at every .glb key, for information only (Blender turns the glTF NORMAL into custom
+  normals of the base mesh and drops the NORMAL morph deltas).
 
 Writes one JSON report (``--json``) and prints a summary. Exit status 0 when every max
 error <= tolerance x L (L = largest bounding-box extent of frame 0), 1 when not, 2 for bad
@@ -165,6 +169,26 @@ def action_fcurves(action) -> list:
     return list(getattr(action, "fcurves", []))
 
 
+def corner_normal_angles(ob, want: np.ndarray) -> np.ndarray:
+    """(corners,) angle in degrees between Blender's evaluated corner normals and ``want`` (V, 3)."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    ev = ob.evaluated_get(depsgraph)
+    me = ev.to_mesh()
+    try:
+        n = np.empty(3 * len(me.corner_normals), dtype=np.float32)
+        me.corner_normals.foreach_get("vector", n)
+        vi = np.empty(len(me.loops), dtype=np.int32)
+        me.loops.foreach_get("vertex_index", vi)
+    finally:
+        ev.to_mesh_clear()
+    m = np.array(ev.matrix_world, dtype=float)[:3, :3]
+    b = n.reshape(-1, 3).astype(float) @ np.linalg.inv(m)  # normals transform by the inverse transpose
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    g = np.stack([b[:, 0], b[:, 2], -b[:, 1]], axis=1)
+    w = want[vi] / np.linalg.norm(want[vi], axis=1, keepdims=True)
+    return np.degrees(np.arccos(np.clip(np.sum(g * w, axis=1), -1.0, 1.0)))
+
+
 def diagnose(got: np.ndarray, want: np.ndarray) -> dict:
     """Why frame 0 differs: vertex order (same point set) or axes (the raw Blender axes fit)?"""
     out = {}
@@ -179,13 +203,14 @@ def diagnose(got: np.ndarray, want: np.ndarray) -> dict:
 
 def compare(got: np.ndarray, want: np.ndarray) -> float:
     if got.shape != want.shape:
-        raise CheckError(f"Blender's mesh has {len(got)} vertices, the frames {want.shape[1] if want.ndim == 3 else len(want)}")
+        raise CheckError(f"Blender's mesh has {len(got)} vertices, the frames {len(want)}")
     return float(np.abs(got - want).max())
 
 
 # --------------------------------------------------------------------------- checks
 
-def check_glb(path: Path, frames: np.ndarray, fps: float, scene_fps: float | None) -> dict:
+def check_glb(path: Path, frames: np.ndarray, fps: float, scene_fps: float | None,
+              normals: np.ndarray | None = None) -> dict:
     """Import the .glb into a scene at ``scene_fps`` (None: Blender's default 24) and compare."""
     F, V = frames.shape[:2]
     if scene_fps is None:
@@ -229,7 +254,7 @@ def check_glb(path: Path, frames: np.ndarray, fps: float, scene_fps: float | Non
             report["key_timing_error_frames"] = float(np.abs(key_frames - expected_frames).max())
         else:
             report["key_timing_error_frames"] = None
-    errs, errs32, mids = [], [], []
+    errs, errs32, mids, nrm = [], [], [], []
     frames32 = frames.astype(np.float32).astype(float)  # what the file stores
     for k in range(F + 1):
         set_frame(scene, expected_frames[k])
@@ -238,6 +263,10 @@ def check_glb(path: Path, frames: np.ndarray, fps: float, scene_fps: float | Non
             report["frame0_diagnosis"] = diagnose(got, frames[0])
         errs.append(compare(got, frames[k % F]))
         errs32.append(compare(got, frames32[k % F]))
+        if normals is not None:
+            ang = corner_normal_angles(ob, normals[k % F])
+            nrm.append([float(ang.max()), float(np.percentile(ang, 99)), float(np.median(ang)),
+                        float(np.mean(ang > 2.0))])
     if F > 1 and report["kind"] == "morph":  # morph positions are linear between keys; a skin's are not
         for k in range(F):
             set_frame(scene, 0.5 * (expected_frames[k] + expected_frames[k + 1]))
@@ -250,6 +279,11 @@ def check_glb(path: Path, frames: np.ndarray, fps: float, scene_fps: float | Non
     report["max_error"] = max(errs)
     report["max_error_vs_float32_frames"] = max(errs32)
     report["closing_key_error"] = errs[-1]
+    if normals is not None:  # informational: shading, not part of the pass/fail
+        a = np.array(nrm)
+        report["normals_deg"] = {"per_key_max_p99_median_fraction_over_2deg": nrm,
+                                 "max": float(a[:, 0].max()), "p99": float(a[:, 1].max()),
+                                 "median": float(a[:, 2].max()), "fraction_over_2deg": float(a[:, 3].max())}
     report["midpoint_max_error_per_segment"] = mids
     report["midpoint_max_error"] = max(mids) if mids else None
     return report
@@ -315,6 +349,9 @@ def main(argv=None) -> int:
     p.add_argument("--pc2", type=Path, help="PC2 point cache (needs --obj)")
     p.add_argument("--mdd", type=Path, help="MDD point cache (needs --obj)")
     p.add_argument("--obj", type=Path, help="frame-0 OBJ that goes with --pc2/--mdd")
+    p.add_argument("--normals", type=Path,
+                   help="(F, V, 3) expected vertex normals (.npy): report the angle of Blender's corner normals "
+                        "to them at every .glb key (informational)")
     p.add_argument("--fps", type=float, help="frame rate (default: the .glb's, else 24)")
     p.add_argument("--json", type=Path, help="write the full report here")
     p.add_argument("--tolerance", type=float, default=1e-6,
@@ -337,8 +374,14 @@ def main(argv=None) -> int:
         report = {"blender": bpy.app.version_string, "numpy": np.__version__, "axes": AXES,
                   "frames": int(frames.shape[0]), "vertices": int(frames.shape[1]), "fps": fps,
                   "size_L": size, "tolerance": args.tolerance, "checks": {}}
+        normals = None
+        if args.normals is not None:
+            normals = load_frames(args.normals)
+            if normals.shape != frames.shape:
+                raise CheckError(f"{args.normals}: normals must have the frames' shape {frames.shape}, "
+                                 f"got {normals.shape}")
         if args.glb:
-            report["checks"]["glb"] = check_glb(args.glb, frames, fps, fps)
+            report["checks"]["glb"] = check_glb(args.glb, frames, fps, fps, normals)
             if not args.no_default_scene:
                 report["checks"]["glb_default_scene"] = check_glb(args.glb, frames, fps, None)
         if args.pc2:
@@ -363,6 +406,10 @@ def main(argv=None) -> int:
             extra = f", closing key {r['closing_key_error']:.3g}, key timing {r.get('key_timing_error_frames')}"
         if "after_end" in r and "closing_key_error" not in r:
             extra = f", frame F shows frame F-1 ({r['after_end']['error_vs_last_frame']:.3g})"
+        if "normals_deg" in r:
+            nd = r["normals_deg"]
+            extra += (f"; normals vs ours: median {nd['median']:.3g} deg, p99 {nd['p99']:.3g}, "
+                      f"max {nd['max']:.3g}, {100 * nd['fraction_over_2deg']:.2g} % of corners > 2 deg")
         print(f"  {name:18s} max {r['max_error']:.3g} (= {r['max_error'] / size:.3g} L), "
               f"mid-frames {mid_text}{extra}  {'ok' if passed else 'FAIL'}")
     report["passed"] = bool(ok)
