@@ -124,8 +124,10 @@ class BatchSolver:
         imp[np.arange(n * self.K), np.repeat(np.arange(n), self.K), np.tile(np.arange(self.K), n), 0] = 1.0
         cond = self.conditions(imp)[..., 0]  # (nK, 2N, K)
         S = np.fft.rfft(cond, axis=2)  # (nK, 2N, nb)
-        Y = np.einsum("npc,icn->inp", T, S)  # (nK, nb, P) complex
-        X = np.einsum("np,inp->ip", W[:nb], Y.real) + np.einsum("np,inp->ip", W[nb:], Y.imag)  # (nK, P)
+        X = np.zeros((n * self.K, u.size))
+        for b in range(nb):  # per frequency bin: (nK, 2N) @ (2N, P)
+            Yb = S[:, :, b] @ T[b].T
+            X += W[b] * Yb.real + W[nb + b] * Yb.imag
         return X.T.reshape(-1, n, self.K)
 
 
@@ -552,3 +554,123 @@ def walker_metrics(frames, soles: dict, fps: float, treadmill_velocity=(0.0, 0.0
     out["speed_m_s"] = speed
     out["step_length_m"] = speed * (F / fps) / steps if steps else 0.0
     return out
+
+
+# --------------------------------------------------------------------------- cycles -> animations
+
+def closure_errors(body: HumanBody, cycle, skinning="lbs", h=1e-4) -> dict:
+    """Seam of a cycle measured on joints and on the PDE-surface vertices.
+
+    Evaluates the motion at t = 0 and t = T (and ± h for the velocities) and
+    compares, after removing the cycle's forward offset. Returns metres and m/s.
+    """
+    T = float(cycle.period)
+    t = np.array([0.0, h, T, T + h, T - h, -h])
+    e = cycle.evaluate(t)
+    R, root = e["rotations"], e["root_translation"]
+    off = np.asarray(getattr(cycle, "forward_offset", np.zeros(3)), float)
+    J = body.skeleton.positions(R, root)
+    X = body.frames(R, root, skinning)
+
+    def errs(P):
+        pose = np.abs(P[2] - off - P[0]).max()
+        v0 = (P[1] - P[5]) / (2 * h)
+        vT = (P[3] - P[4]) / (2 * h)
+        return float(pose), float(np.abs(vT - v0).max())
+
+    jp, jv = errs(J)
+    vp, vv = errs(X)
+    return {"joint_pose_m": jp, "joint_velocity_m_s": jv, "vertex_pose_m": vp, "vertex_velocity_m_s": vv}
+
+
+def bone_length_error(skeleton, rotations, root_translation=None) -> float:
+    """Largest relative change of any bone's length over the frames (FK keeps it at rounding)."""
+    P = skeleton.positions(rotations, root_translation)
+    par = skeleton.parents
+    L0 = skeleton.bone_lengths[1:]
+    L = np.linalg.norm(P[:, 1:] - P[:, par[1:]], axis=2)
+    ok = L0 > 1e-9
+    return float(np.abs(L[:, ok] / L0[ok] - 1).max())
+
+
+def joint_walker_metrics(skeleton, cycle, contact_height=0.01) -> dict:
+    """Stance / skate / penetration on the skeleton's sole joints (heel, toe end) for comparison."""
+    P = skeleton.positions(cycle.rotations, cycle.root_translation)
+    soles = {}
+    names = []
+    for side in ("l", "r"):
+        ids = [skeleton.index(f"{side}_heel"), skeleton.index(f"{side}_toe_end")]
+        soles[side] = np.arange(len(names), len(names) + 2)
+        names += ids
+    return walker_metrics(P[:, names], soles, cycle.fps, _treadmill(cycle), contact_height,
+                          forward_offset=np.asarray(getattr(cycle, "forward_offset", np.zeros(3)), float))
+
+
+def _treadmill(cycle) -> np.ndarray:
+    if hasattr(cycle, "treadmill_velocity"):
+        return np.asarray(cycle.treadmill_velocity(), float)
+    meta = getattr(cycle, "metadata", None) or {}
+    if meta.get("treadmill_velocity") is not None:
+        return np.asarray(meta["treadmill_velocity"], float)
+    if getattr(cycle, "in_place", False):
+        # an in-place mocap cycle: the horizontal drift removed from the root, per second
+        for key in ("forward_offset_m", "residual_root_m"):
+            d = np.asarray(meta.get(key) or np.zeros(3), float) * [1.0, 0.0, 1.0]
+            if np.linalg.norm(d) > 0:
+                return d / float(cycle.period)
+    return np.zeros(3)
+
+
+def walk_animation(body: HumanBody, cycle, skinning="lbs", name="walk", progress=False,
+                   metrics=True, treadmill_velocity=None, ground=False, contact_height=0.005) -> "Animation":
+    """Animate a PDE body with a cycle (a :class:`~pdeanim.motion.gait.GaitCycle` or a mocap cycle).
+
+    Parameters
+    ----------
+    body : HumanBody
+    cycle : object with ``rotations (F, J, 3, 3)``, ``root_translation (F, 3)``, ``fps``,
+        ``period``, ``forward_offset`` and ``evaluate(times)``
+    skinning : 'lbs' or 'dqs'
+    treadmill_velocity : (3,), optional
+        For in-place mocap cycles: the walking velocity removed from the root.
+    ground : bool
+        Shift the whole cycle vertically so that the lowest sole vertex over the
+        cycle is on y = 0 (for motion capture, whose feet were grounded on the
+        source skeleton's joints, not on this body's soles).
+    contact_height : float
+        Sole height (m) counted as floor contact by the metrics.
+
+    Returns
+    -------
+    pdeanim.animation.Animation
+        Frames (F, V, 3) in metres, the torso spine, metadata with the
+        measured metrics (vertex soles and joints), the cycle's forward offset
+        and treadmill velocity.
+    """
+    from ..animation import Animation
+
+    frames, spine = body.frames(cycle.rotations, cycle.root_translation, skinning, progress=progress,
+                                return_spine=True)
+    tv = _treadmill(cycle) if treadmill_velocity is None else np.asarray(treadmill_velocity, float)
+    shift = 0.0
+    if ground:
+        soles_all = np.concatenate([body.foot_vertices(s) for s in ("l", "r")])
+        shift = -float(frames[:, soles_all, 1].min())
+        frames[..., 1] += shift
+        spine[..., 1] += shift
+    off = np.asarray(getattr(cycle, "forward_offset", np.zeros(3)), float)
+    meta = {"units": "m", "up": "+Y", "front": "+Z", "skinning": skinning,
+            "grid": list(body.grid), "body": body.metadata.get("name", "body"),
+            "parts": body.part_names, "forward_offset_m": off.tolist(),
+            "treadmill_velocity_m_s": tv.tolist(), "in_place": bool(getattr(cycle, "in_place", True)),
+            "ground_shift_m": shift, "contact_height_m": contact_height}
+    if metrics:
+        soles = {s: body.sole_vertices(s) for s in ("l", "r")}
+        m = walker_metrics(frames, soles, cycle.fps, tv, contact_height, forward_offset=off)
+        meta["metrics"] = {"vertices": m,
+                           "joints": joint_walker_metrics(body.skeleton, cycle, max(contact_height, 0.01)),
+                           "closure": closure_errors(body, cycle, skinning),
+                           "bone_length_rel_error": bone_length_error(body.skeleton, cycle.rotations,
+                                                                      cycle.root_translation)}
+        meta["sole_vertices"] = {s: soles[s].tolist() for s in soles}
+    return Animation(frames, body.faces.copy(), float(cycle.fps), spine, meta, name)

@@ -189,8 +189,7 @@ def _project_up(solver, patch_curves, ring, u0=0.45, v0=0.0):
     # start from the best of a coarse grid
     us = np.linspace(0.02, 0.98, 49)
     vs = 2 * np.pi * np.arange(120) / 120
-    E = solver.point_map(np.repeat(us, vs.size), np.tile(vs, us.size))
-    X = np.einsum("ick,ckd->id", E, patch_curves)
+    X = BatchSolver(2, 1.0, None, K, us, vs).solve_curves(patch_curves[None])[0].reshape(-1, 3)
     for i in range(K):
         d = np.linalg.norm(X[:, [0, 2]] - ring[i, [0, 2]], axis=1)
         j = int(np.argmin(d))
