@@ -1,0 +1,119 @@
+"""``pdeanim transfer ANIMATION --to MESH -o OUT``: carry an animation onto a mesh."""
+
+from __future__ import annotations
+
+from ._common import add_force
+
+DESCRIPTION = """\
+Carry a pdeanim animation (.npz written by pdeanim swim/walk) onto another mesh.
+The target is bound once, at rest, to the animation's first frame: 'closest'
+(default) takes the exact closest point on the triangulated source surface with
+barycentric weights; 'nearest' is the paper's map to the nearest source grid
+point. Every frame then adds the source's displacement at the bound points to
+the target's vertices, so the output keeps the target's vertices (count and
+order of the file's v lines) and faces, and frame 0 is the target mesh exactly.
+The output format follows the suffix of -o (.glb, .pc2, .usda/.usdc, .npz, or a
+folder for an OBJ sequence)."""
+
+ALIGN = ("auto", "none", "principal")
+
+
+def add_parser(sub, name, help_text):
+    p = sub.add_parser(name, help=help_text, description=DESCRIPTION)
+    p.add_argument("animation", metavar="ANIMATION", help="animation .npz written by pdeanim")
+    p.add_argument("--to", dest="target", required=True, metavar="MESH", help="target mesh")
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output animation file or folder")
+    p.add_argument("--method", default="closest", help="closest (default) or nearest")
+    p.add_argument("--align", default="auto",
+                   help="auto (default: the fit's alignment recorded in the animation, else identity when the "
+                        "meshes overlap, else principal axes), none (same coordinates), principal")
+    p.add_argument("--flip", action="store_true", help="with principal-axes alignment, take the target's other end "
+                                                       "as the head")
+    p.add_argument("--quality", metavar="QUALITY.json", default=None,
+                   help="also write the transfer quality report (flipped triangles, stretch, volume, jumps)")
+    add_force(p)
+    return p
+
+
+def _recorded_alignment(meta, n_vertices):
+    """An alignment recorded by `pdeanim fit` in the animation's metadata, for a mesh of n_vertices."""
+    from ..extract.sections import Alignment
+
+    stack = [meta]
+    while stack:
+        d = stack.pop()
+        if not isinstance(d, dict):
+            continue
+        a = d.get("alignment")
+        if isinstance(a, dict) and "rotation" in a and d.get("vertices") == n_vertices:
+            return Alignment.from_dict(a)
+        stack.extend(v for v in d.values() if isinstance(v, dict))
+    return None
+
+
+def run(args) -> int:
+    import json
+    import sys
+
+    from .._fileio import atomic_output, check_writable
+    from ..errors import PdeanimError
+    from ..extract.load import load_mesh
+    from ..extract.sections import Alignment
+    from ..io.npz import load_animation
+    from ..transfer import METHODS, auto_alignment, transfer_animation
+
+    if args.method not in METHODS:
+        raise PdeanimError(f"--method {args.method!r} is unknown; valid methods: {', '.join(METHODS)}")
+    if args.align not in ALIGN:
+        raise PdeanimError(f"--align {args.align!r} is unknown; valid values: {', '.join(ALIGN)}")
+    out_writer = _writer(args.output)
+    check_writable(args.output, args.force)
+    if args.quality:
+        check_writable(args.quality, args.force)
+    anim = load_animation(args.animation)
+    mesh = load_mesh(args.target)
+    if args.align == "none":
+        al = Alignment.identity()
+    elif args.align == "principal" or args.flip:
+        al = auto_alignment(anim.frames[0], anim.faces, mesh.vertices, mesh.faces, flip=True if args.flip else False)
+    else:
+        al = _recorded_alignment(anim.metadata, mesh.n_vertices)
+        if al is None:
+            al = auto_alignment(anim.frames[0], anim.faces, mesh.vertices, mesh.faces)
+        else:
+            al.info["mode"] = "recorded by pdeanim fit"
+    print(f"transfer: alignment: {al.info.get('mode', al.info.get('axis_source'))}", file=sys.stderr)
+    res = transfer_animation(anim, mesh.vertices, mesh.faces, method=args.method, alignment=al)
+    out_writer(args.output, res, args.force)
+    print(f"{args.output}: {res.n_frames} frames of {res.n_vertices} vertices ({args.method}), "
+          f"frame 0 = {args.target}")
+    if args.quality:
+        from ..metrics.transfer import transfer_quality
+
+        q = transfer_quality(res.frames, res.faces)
+        with atomic_output(args.quality, args.force, "w") as f:
+            json.dump(q, f, indent=1)
+        s = q["summary"]
+        print(f"{args.quality}: flipped <= {s['flipped_max']}, stretch <= {s['stretch_max']:.3g}, "
+              f"volume change <= {s['volume_change_max']}, jump <= {s['jump_max']:.3g}")
+    return 0
+
+
+def _writer(path):
+    """The animation writer for ``path``: pdeanim.io.write_animation, or the .npz writer."""
+    from pathlib import Path
+
+    from ..errors import PdeanimError
+
+    try:
+        from ..io import write_animation
+
+        return write_animation
+    except ImportError:
+        pass
+    if Path(path).suffix.lower() == ".npz":
+        from ..io.npz import save_animation
+
+        return save_animation
+    raise PdeanimError(f"-o {path}: only .npz output is available in this build (the exporters of "
+                       "pdeanim.io.write_animation are missing)")
