@@ -105,7 +105,12 @@ def main(argv=None):
 
         cam = animation_camera(anim, "three_quarter", W, H)
         med, lo, hi = time_frames(anim, raster.render_vtk, cam, max(1, args.repeats // 2), width=W, height=H)
-        rows.append({"case": "vtk three_quarter", "ms_per_frame_median": med, "ms_min": lo, "ms_max": hi})
+        rows.append({"case": "vtk three_quarter, new pipeline per frame", "ms_per_frame_median": med, "ms_min": lo,
+                     "ms_max": hi})
+        with raster.VtkScene() as scene:
+            med, lo, hi = time_frames(anim, scene.render, cam, args.repeats, width=W, height=H)
+        rows.append({"case": "vtk three_quarter, one VtkScene", "ms_per_frame_median": med, "ms_min": lo,
+                     "ms_max": hi})
     except ImportError:
         pass
 

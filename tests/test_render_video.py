@@ -168,3 +168,16 @@ def test_progress_line():
     p.update()
     p.close()
     assert t.getvalue() == "\rrendering 1/2\rrendering 2/2\rrendering 2/2\n"
+
+
+def test_render_animation_vtk_backend(tmp_path):
+    pytest.importorskip("pyvista", reason="pyvista (optional 'vtk' extra) is not installed")
+    anim = tube_animation(F=4)
+    try:
+        render_animation(anim, tmp_path / "v.gif", width=64, height=48, backend="vtk", quiet=True)
+    except PdeanimError:
+        raise
+    except Exception as exc:  # no OpenGL context on this machine
+        pytest.skip(f"VTK could not render off-screen here: {exc}")
+    with Image.open(tmp_path / "v.gif") as im:
+        assert im.n_frames == 4 and im.size == (64, 48)

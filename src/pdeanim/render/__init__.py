@@ -13,11 +13,11 @@ Nothing here imports matplotlib, imageio or pyvista until it is used.
 """
 
 from .plots import filmstrip, plot_spine_cycle, side_by_side, surface_picture
-from .raster import VIEWS, Camera, Polyline, fit_camera, look_at, render, render_vtk, vertex_normals
+from .raster import VIEWS, Camera, Polyline, VtkScene, fit_camera, look_at, render, render_vtk, vertex_normals
 from .video import VIDEO_FORMATS, animation_camera, render_animation, render_frames, write_video
 
 __all__ = [
     "VIEWS", "VIDEO_FORMATS", "Camera", "Polyline", "look_at", "fit_camera", "vertex_normals", "render",
-    "render_vtk", "write_video", "render_frames", "render_animation", "animation_camera", "plot_spine_cycle",
-    "filmstrip", "surface_picture", "side_by_side",
+    "render_vtk", "VtkScene", "write_video", "render_frames", "render_animation", "animation_camera",
+    "plot_spine_cycle", "filmstrip", "surface_picture", "side_by_side",
 ]

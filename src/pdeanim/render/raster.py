@@ -44,6 +44,7 @@ __all__ = [
     "vertex_normals",
     "render",
     "render_vtk",
+    "VtkScene",
     "VIEWS",
     "DEFAULT_COLOR",
     "DEFAULT_LIGHTS",
@@ -707,51 +708,79 @@ def _draw_segments(img, iz_img, a, b, color, width, cam, W, H, scale, bias, dept
 # --------------------------------------------------------------------------- optional VTK backend
 
 
-def render_vtk(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_COLOR, background=(1.0, 1.0, 1.0),
-               lights=DEFAULT_LIGHTS, ambient=0.22, specular=0.25, shininess=40.0, shading="smooth",
-               supersample=1, polylines=None, meshes=None, edges=False, edge_color=(0.2, 0.2, 0.25),
-               line_bias=0.01, light=None, cull_backfaces=False) -> np.ndarray:
-    """:func:`render` through pyvista/VTK (off-screen, EGL or OSMesa); same signature and output.
-
-    Needs ``pip install pyvista`` (about 0.8 GB). Lights follow VTK's own
-    light kit rather than ``lights``; line depth tests use VTK's z-buffer.
-    Polyline widths are in output pixels.
-    """
+def _import_pyvista():
     try:
         import pyvista as pv
     except ImportError:
         raise PdeanimError("the 'vtk' backend needs pyvista (pip install pyvista, ~0.8 GB); "
                            "use the default 'numpy' backend instead") from None
-    _check_size(width, height, supersample)
-    if shading not in ("smooth", "flat"):
-        raise PdeanimError(f"render_vtk: unknown shading {shading!r}; valid: smooth, flat")
-    bg = _rgb(background, "background")
-    V, F, C = _scene(vertices, faces, color, meshes)
-    lines = [_as_polyline(p, k) for k, p in enumerate(polylines or ())]
-    allpts = np.concatenate([V] + [ln.points for ln in lines]) if lines else V
-    cam = _camera_for(camera, allpts, width, height)
+    return pv
 
-    pl = pv.Plotter(off_screen=True, window_size=(int(width), int(height)))
-    try:
-        pl.set_background(tuple(bg))
-        if len(F):
-            mesh = pv.PolyData(V, np.hstack([np.full((len(F), 1), 3), F]).ravel())
-            mesh.point_data["rgb"] = np.clip(C * 255, 0, 255).astype(np.uint8)
-            pl.add_mesh(mesh, scalars="rgb", rgb=True, smooth_shading=(shading == "smooth"),
-                        ambient=ambient, diffuse=0.85, specular=specular, specular_power=shininess,
-                        show_edges=bool(edges), edge_color=tuple(_rgb(edge_color, "edge_color")),
-                        culling="back" if cull_backfaces else None)
-        for line in lines:
-            pts = line.points
-            if line.closed and len(pts) > 2:
-                pts = np.concatenate([pts, pts[:1]])
-            poly = pv.lines_from_points(pts) if len(pts) > 1 else pv.PolyData(pts)
-            actor = pl.add_mesh(poly, color=tuple(line.color), line_width=line.width * supersample,
-                                point_size=line.width * supersample, lighting=False)
-            if not line.depth_test:
-                # draw on top: polygon offset far in front
-                actor.mapper.SetResolveCoincidentTopologyToPolygonOffset()
-                actor.mapper.SetRelativeCoincidentTopologyLineOffsetParameters(0, -66000)
+
+class VtkScene:
+    """A reusable off-screen pyvista plotter with :func:`render`'s signature.
+
+    Building a VTK pipeline costs far more than drawing a frame, so an
+    animation renders all its frames through one scene: while the triangles,
+    colours and number of polylines stay the same only the points are updated.
+    Use as a context manager (or call :meth:`close`).
+
+    Examples
+    --------
+    >>> with VtkScene() as scene:                     # doctest: +SKIP
+    ...     images = [scene.render(v, faces, cam) for v in frames]
+    """
+
+    def __init__(self):
+        self._pv = _import_pyvista()
+        self._pl = None
+        self._key = None
+        self._mesh = None
+        self._polys = []
+
+    def close(self):
+        if self._pl is not None:
+            self._pl.close()
+        self._pl, self._key, self._mesh, self._polys = None, None, None, []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def render(self, vertices, faces, camera=None, width=640, height=480, color=DEFAULT_COLOR,
+               background=(1.0, 1.0, 1.0), lights=DEFAULT_LIGHTS, ambient=0.22, specular=0.25, shininess=40.0,
+               shading="smooth", supersample=1, polylines=None, meshes=None, edges=False,
+               edge_color=(0.2, 0.2, 0.25), line_bias=0.01, light=None, cull_backfaces=False) -> np.ndarray:
+        """Same parameters and result as :func:`render`."""
+        _check_size(width, height, supersample)
+        if shading not in ("smooth", "flat"):
+            raise PdeanimError(f"render_vtk: unknown shading {shading!r}; valid: smooth, flat")
+        if light is not None:
+            lights = [(light, 0.85)]
+        bg = _rgb(background, "background")
+        V, F, C = _scene(vertices, faces, color, meshes)
+        lines = [_as_polyline(p, k) for k, p in enumerate(polylines or ())]
+        allpts = np.concatenate([V] + [ln.points for ln in lines]) if lines else V
+        cam = _camera_for(camera, allpts, width, height)
+        rgb = np.clip(np.rint(C * 255), 0, 255).astype(np.uint8)
+        line_pts = [np.concatenate([ln.points, ln.points[:1]]) if ln.closed and len(ln.points) > 2 else ln.points
+                    for ln in lines]
+        key = (int(width), int(height), F.shape, hash(F.tobytes()), hash(rgb.tobytes()), shading, bool(edges),
+               bool(cull_backfaces), tuple(bg), repr(lights), ambient, specular, shininess, supersample,
+               repr(edge_color), tuple((len(p), tuple(ln.color), ln.width, ln.depth_test)
+                                       for p, ln in zip(line_pts, lines)))
+        if key != self._key:
+            self._build(V, F, rgb, lines, line_pts, width, height, bg, lights, ambient, specular, shininess,
+                        shading, edges, edge_color, cull_backfaces, supersample)
+            self._key = key
+        else:
+            if self._mesh is not None:
+                self._mesh.points = V
+            for poly, pts in zip(self._polys, line_pts):
+                poly.points = pts
+        pl = self._pl
         pl.camera.position = tuple(cam.eye)
         pl.camera.focal_point = tuple(cam.target)
         pl.camera.up = tuple(cam.basis()[1])
@@ -759,11 +788,61 @@ def render_vtk(vertices, faces, camera=None, width=640, height=480, color=DEFAUL
         d = float(np.linalg.norm(np.subtract(cam.eye, cam.target)))
         ext = float(np.ptp(allpts, axis=0).max()) if len(allpts) else 1.0
         pl.camera.clipping_range = (max(d - 2 * ext, d * 1e-3), d + 2 * ext)
-        img = pl.screenshot(return_img=True, scale=int(supersample))
-    finally:
-        pl.close()
-    img = np.asarray(img)[..., :3]
-    if supersample > 1:
-        img = img.reshape(height, supersample, width, supersample, 3).mean(axis=(1, 3))
-        img = np.clip(np.rint(img), 0, 255)
-    return img.astype(np.uint8)
+        pl.render()  # screenshot() alone may return the last image after only the points changed
+        img = np.asarray(pl.screenshot(return_img=True, scale=int(supersample)))[..., :3]
+        if supersample > 1:
+            img = img.reshape(height, supersample, width, supersample, 3).mean(axis=(1, 3))
+            img = np.clip(np.rint(img), 0, 255)
+        return img.astype(np.uint8)
+
+    def _build(self, V, F, rgb, lines, line_pts, width, height, bg, lights, ambient, specular, shininess, shading,
+               edges, edge_color, cull_backfaces, supersample):
+        pv = self._pv
+        self.close()
+        pl = pv.Plotter(off_screen=True, window_size=(int(width), int(height)))
+        self._pl = pl
+        pl.set_background(tuple(bg))
+        if lights:
+            # the numpy renderer's camera-space lights (VTK camera lights sit at positions in a
+            # frame where the camera is at +z looking at the origin)
+            pl.remove_all_lights()
+            for direction, intensity in lights:
+                pl.add_light(pv.Light(position=tuple(_unit(direction, "light direction")), focal_point=(0, 0, 0),
+                                      light_type="camera light", intensity=float(intensity)))
+        if len(F):
+            mesh = pv.PolyData(V.copy(), np.hstack([np.full((len(F), 1), 3), F]).ravel())
+            mesh.point_data["rgb"] = rgb
+            pl.add_mesh(mesh, scalars="rgb", rgb=True, smooth_shading=(shading == "smooth"),
+                        ambient=ambient, diffuse=0.85, specular=specular, specular_power=shininess,
+                        show_edges=bool(edges), edge_color=tuple(_rgb(edge_color, "edge_color")),
+                        culling="back" if cull_backfaces else None)
+            self._mesh = mesh
+        for line, pts in zip(lines, line_pts):
+            poly = pv.lines_from_points(pts) if len(pts) > 1 else pv.PolyData(pts.copy())
+            actor = pl.add_mesh(poly, color=tuple(line.color), line_width=line.width * supersample,
+                                point_size=line.width * supersample, lighting=False)
+            if not line.depth_test:
+                # drawn over the surface: a large coincident-topology offset towards the camera
+                actor.mapper.SetResolveCoincidentTopologyToPolygonOffset()
+                actor.mapper.SetRelativeCoincidentTopologyLineOffsetParameters(0, -66000)
+            self._polys.append(poly)
+
+
+def render_vtk(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_COLOR, background=(1.0, 1.0, 1.0),
+               lights=DEFAULT_LIGHTS, ambient=0.22, specular=0.25, shininess=40.0, shading="smooth",
+               supersample=1, polylines=None, meshes=None, edges=False, edge_color=(0.2, 0.2, 0.25),
+               line_bias=0.01, light=None, cull_backfaces=False) -> np.ndarray:
+    """:func:`render` through pyvista/VTK (off-screen, EGL or OSMesa); same signature and output.
+
+    Needs ``pip install pyvista`` (about 0.8 GB); with no display VTK falls
+    back to EGL (it prints one "bad X server connection" warning). ``lights``
+    become VTK camera lights; ``ambient``, ``specular`` and ``shininess`` map to
+    the VTK material, so the look is close to, not identical with, :func:`render`.
+    Polyline widths are in output pixels. For many frames use one
+    :class:`VtkScene` (what :func:`pdeanim.render.video.render_animation` does):
+    a new VTK pipeline per call costs ~0.1 s.
+    """
+    with VtkScene() as scene:
+        return scene.render(vertices, faces, camera, width, height, color, background, lights, ambient, specular,
+                            shininess, shading, supersample, polylines, meshes, edges, edge_color, line_bias, light,
+                            cull_backfaces)

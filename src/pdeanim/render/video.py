@@ -187,16 +187,13 @@ def _write_mp4(tmp, it, fps, quality, progress):
 
 
 def _check_backend(backend):
+    """The render function of a backend name (pyvista imported only for 'vtk')."""
     if backend not in BACKENDS:
         raise PdeanimError(f"unknown render backend {backend!r}; valid: {', '.join(BACKENDS)}")
     from . import raster
 
     if backend == "vtk":
-        try:
-            import pyvista  # noqa: F401
-        except ImportError:
-            raise PdeanimError("the 'vtk' backend needs pyvista (pip install pyvista, ~0.8 GB); "
-                               "use --backend numpy") from None
+        raster._import_pyvista()
         return raster.render_vtk
     return raster.render
 
@@ -236,14 +233,24 @@ def render_frames(animation, indices=None, width=640, height=480, view="three_qu
     draw = _check_backend(backend)
     cam = camera if camera is not None else animation_camera(animation, view, width, height)
     idx = range(animation.n_frames) if indices is None else indices
-    for k in idx:
-        lines = None
-        if spine and animation.spine is not None:
-            lines = [dict(points=animation.spine[k], color=(0.85, 0.1, 0.1), width=2.5, depth_test=False)]
-        yield draw(animation.frames[k], animation.faces, cam, width=width, height=height, polylines=lines,
-                   **render_kw)
-        if progress:
-            progress.update()
+    scene = None
+    if backend == "vtk":
+        from .raster import VtkScene
+
+        scene = VtkScene()  # one VTK pipeline for every frame
+        draw = scene.render
+    try:
+        for k in idx:
+            lines = None
+            if spine and animation.spine is not None:
+                lines = [dict(points=animation.spine[k], color=(0.85, 0.1, 0.1), width=2.5, depth_test=False)]
+            yield draw(animation.frames[k], animation.faces, cam, width=width, height=height, polylines=lines,
+                       **render_kw)
+            if progress:
+                progress.update()
+    finally:
+        if scene is not None:
+            scene.close()
 
 
 def render_animation(animation, path, force=False, width=640, height=480, view="three_quarter", backend="numpy",
