@@ -41,8 +41,8 @@ def test_seamless_by_construction(cycles, kind):
     # the stored frames are the model at t_k = k T / F
     np.testing.assert_allclose(c.times, np.arange(FRAMES) * c.period / FRAMES)
     sj = seam_jump(c.positions())
-    assert sj["wrap_step"] <= sj["max_interior_step"]
-    assert sj["seam_second_difference"] <= sj["max_interior_second_difference"]
+    assert sj["wrap_step"] <= sj["max_interior_step"] * (1 + 1e-9)
+    assert sj["seam_second_difference"] <= sj["max_interior_second_difference"] * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("kind", ["walk", "run", "paper"])

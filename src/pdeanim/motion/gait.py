@@ -99,7 +99,7 @@ class GaitParams:
     heel_pitch: float = np.deg2rad(20.0)
     toe_off_pitch: float = np.deg2rad(55.0)
     foot_flat: float = 0.10
-    heel_off: float = 0.32
+    heel_off: float = 0.28
     foot_forward: float | None = None
     reach: float = 0.995
     # the paper's Eqs. 9-10
@@ -121,11 +121,11 @@ class GaitParams:
 #: Published-data presets. Walk: 1.37 m/s, 0.74 m steps (0.42 x height), 111 steps/min,
 #: stance 60 %, pelvis excursion ~4.4 cm peak to peak, pelvic rotation 4 deg and list 5 deg
 #: (human-motion.md §1.3-1.4: Tudor-Locke 2011, Saunders 1953, Zijlstra & Hof 1997).
-#: Run: 3.0 m/s at 166 steps/min (1.08 m steps), stance 35 % (two flight phases of 15 %),
+#: Run: 3.0 m/s at 166 steps/min (1.08 m steps), stance 36 % (two flight phases of 14 %),
 #: pelvis lowest at mid-stance (spring-mass), forward lean, elbows bent ~85 deg.
 PRESETS = {
     "walk": GaitParams(),
-    "run": GaitParams(speed=3.0, cadence=166.0, stance=0.35, step_height=0.24, lift_sharpness=3, step_width=0.05,
+    "run": GaitParams(speed=3.0, cadence=166.0, stance=0.36, step_height=0.24, lift_sharpness=3, step_width=0.05,
                       bob=0.03, bob_sign=-1.0, sway=0.01, pelvis_rotation=np.deg2rad(6.0),
                       pelvis_list=np.deg2rad(4.0), trunk_lean=np.deg2rad(8.0), chest_counter=0.8,
                       arm_swing=np.deg2rad(35.0), arm_abduction=np.deg2rad(8.0),
@@ -155,6 +155,12 @@ def paper_feet(t, period, H=0.10, HR=0.0, HRF=0.0, L=0.35, LR=0.0):
 def _W(s):
     # integral of 1 - cos(2 pi s): W(0) = 0, W(1) = 1, W' = W'' = 0 at both ends
     return s - np.sin(2 * np.pi * s) / (2 * np.pi)
+
+
+def _Wz(s):
+    # integral of 12 s^2 (1 - s): starts like W (C2 at lift-off) but ends with a finite
+    # deceleration, so the foot overshoots its landing point by ~1 cm instead of ~6 cm
+    return 4 * s ** 3 - 3 * s ** 4
 
 
 def _ease(s):
@@ -205,7 +211,7 @@ def _foot_track(p, prm: GaitParams, foot):
     A_hs = a_hs[0] + [0.0, 0.0, z0]
     s = np.where(st, 0.0, (p - b) / (1.0 - b))
     W = _W(s)
-    z = A_to[2] - v * T * (1 - b) * s + (A_hs[2] - A_to[2] + v * T * (1 - b)) * W
+    z = A_to[2] - v * T * (1 - b) * s + (A_hs[2] - A_to[2] + v * T * (1 - b)) * _Wz(s)
     # 1 - cos^2k: zero slope at lift-off and touch-down (C1) but k times quicker off the floor
     lift = 1.0 - np.cos(np.pi * s) ** (2 * prm.lift_sharpness)
     y = A_to[1] + (A_hs[1] - A_to[1]) * W + prm.step_height * lift
@@ -342,6 +348,11 @@ class GaitCycle:
         root_translation = root - root_rest[None, :] * np.array([0.0, 1.0, 0.0])
         return root_translation, R, (rt, rpitch, rc), (lt, lpitch, lc), yaw
 
+    def _leg_reach(self):
+        sk = self.skeleton
+        return self.params.reach * (np.linalg.norm(sk.offsets[sk.index("l_shin")])
+                                    + np.linalg.norm(sk.offsets[sk.index("l_foot")]))
+
     def _hip_positions(self, root_translation, R):
         sk = self.skeleton
         G = sk.fk(R, root_translation)
@@ -353,8 +364,7 @@ class GaitCycle:
         t = np.linspace(0.0, self.period, samples + 1)[:-1]
         rtr, R, rfoot, lfoot, _ = self._upper(t, 0.0)
         rh, lh = self._hip_positions(rtr, R)
-        leg = np.linalg.norm(sk.offsets[sk.index("l_shin")]) + np.linalg.norm(sk.offsets[sk.index("l_foot")])
-        D = self.params.reach * leg
+        D = self._leg_reach()
         best = np.inf
         for hip, (tg, _, _) in ((rh, rfoot), (lh, lfoot)):
             r2 = (hip[:, 0] - tg[:, 0]) ** 2 + (hip[:, 2] - tg[:, 2]) ** 2
@@ -458,8 +468,12 @@ def gait_cycle(kind: str = "walk", frames: int = 60, *, skeleton: Skeleton | Non
         from scipy.optimize import minimize_scalar
 
         def neg_h0(ff):
+            # the mean pelvis height the legs allow
             try:
-                return -GaitCycle(sk, kind, replace(prm, foot_forward=float(ff)), True, 2)._solve_h0(600)
+                trial = GaitCycle(sk, kind, replace(prm, foot_forward=float(ff)), True, 2)
+                h0 = trial._solve_h0(600)
+                ts = np.linspace(0.0, trial.period, 201)[:-1]
+                return -(h0 + float(np.mean(trial._upper(ts, 0.0)[0][:, 1])))
             except PdeanimError:
                 return 10.0
 
