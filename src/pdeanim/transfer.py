@@ -345,7 +345,7 @@ def _umbrella(vertices, faces):
 
 
 def bind_closest(source_vertices, source_faces, target_vertices, alignment=None, target_faces=None,
-                 far=(0.5, 2.0), iterations=60, k=16) -> Binding:
+                 far=(0.5, 2.0), iterations=0, k=16) -> Binding:
     """Bind every target vertex to the exact closest point of the triangulated source surface.
 
     Parameters
