@@ -284,7 +284,9 @@ def build_fins(name: str, body, K: int = 40) -> list[Fin]:
         if spec.kind == "caudal":
             s0 = _s_of_xi(body, spec.xi)
             bs = np.full(K, s0)
-            bv = phi.copy()
+            # a ring round the body; warped slightly in v so that its circular mean (the
+            # blended child's frame centre) is well defined: the back, v = π/2
+            bv = phi - 0.05 * (1.0 - np.cos(phi))
             c0 = body.evaluate_at(bs, bv)
             centre = c0.mean(axis=0)
             z0 = centre[2]
