@@ -17,6 +17,13 @@ from pathlib import Path
 from .errors import PdeanimError
 
 
+def _umask_mode(directory: bool = False) -> int:
+    """The permissions a normally created file (or folder) gets: 0o666 (0o777) less the umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return (0o777 if directory else 0o666) & ~mask
+
+
 def check_writable(path, force: bool = False) -> Path:
     """Return ``path`` as a Path, refusing to clobber an existing file without ``force``."""
     path = Path(path)
@@ -46,6 +53,7 @@ def atomic_output(path, force: bool = False, mode: str = "wb"):
     try:
         with os.fdopen(fd, mode) as f:
             yield f
+        os.chmod(tmp, _umask_mode())  # mkstemp makes 0600 files; outputs should look normal
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -65,6 +73,7 @@ def atomic_path(path, force: bool = False):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -82,6 +91,7 @@ def atomic_directory(path, force: bool = False):
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:
         yield tmp
+        os.chmod(tmp, _umask_mode(directory=True))
         if path.exists():
             if path.is_dir():
                 shutil.rmtree(path)
