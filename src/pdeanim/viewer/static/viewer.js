@@ -2,7 +2,8 @@
 //
 // Query parameters: t=SECONDS (paused still, mixer.setTime), loop=once (clamp at the
 // closing key: t=T shows the key at T instead of wrapping to 0), speed=X, wireframe=1,
-// spine=0|1, view=iso|side|top|front, hud=0 (canvas only), files=0,2 (a subset).
+// spine=0|1, view=iso|side|top|front, fit=shared (one scale for all views; default: each
+// view fits its own cycle), hud=0 (canvas only), files=0,2 (a subset).
 // When everything is loaded and drawn: window.__viewer.ready = true, document.title = 'ready'.
 // On failure: window.__viewer.error = '...', document.title = 'error'.
 import * as THREE from 'three';
@@ -18,7 +19,7 @@ const MAX_SAMPLED_VERTICES = 4000;
 const state = (window.__viewer = {
   ready: false, error: null, webgl: null, three: THREE.REVISION,
   clips: 0, morphTargets: 0, views: [],
-  time: 0, playing: true, speed: 1, wireframe: false, spine: true, loop: 'repeat', renders: 0,
+  time: 0, playing: true, speed: 1, wireframe: false, spine: true, loop: 'repeat', fit: 'own', renders: 0,
 });
 
 function fail(message) {
@@ -168,14 +169,23 @@ function measure(view) {
   applyViewTime(view, 0);
   const size = box.getSize(new THREE.Vector3()).length() || 1;
   const result = { size, box };
-  if (F >= 2 && view.actions.length) {
-    const steps = [];
-    for (let k = 0; k < F; k++) steps.push(maxDistance(keys[k], keys[k + 1]));
-    const inner = steps.slice(0, F - 1).sort((x, y) => x - y);
-    const median = inner[Math.floor((inner.length - 1) / 2)];
-    result.seamError = maxDistance(keys[F], keys[0]);
-    result.seamStep = steps[F - 1];
-    result.seamStepRatio = median > 0 ? steps[F - 1] / median : (steps[F - 1] > 0 ? Infinity : 1);
+  if (F >= 1 && view.actions.length) result.seamError = maxDistance(keys[F], keys[0]);
+  if (F >= 4 && view.actions.length) {
+    // pdeanim.metrics.swim.seam_continuity: the largest second difference of the stored
+    // frames at the seam (k = 0 and F-1, wrapping round) over the largest elsewhere.
+    const mag = [];
+    for (let k = 0; k < F; k++) {
+      const a = keys[(k + F - 1) % F], b = keys[k], c = keys[(k + 1) % F];
+      let worst = 0;
+      for (let j = 0; j < b.length; j += 3) {
+        const d = Math.hypot(c[j] - 2 * b[j] + a[j], c[j + 1] - 2 * b[j + 1] + a[j + 1], c[j + 2] - 2 * b[j + 2] + a[j + 2]);
+        if (d > worst) worst = d;
+      }
+      mag.push(worst);
+    }
+    const inner = Math.max(...mag.slice(1, F - 1));
+    const seam = Math.max(mag[0], mag[F - 1]);
+    result.seamContinuity = inner > 0 ? seam / inner : (seam > 0 ? Infinity : 0);
   }
   return result;
 }
@@ -265,9 +275,8 @@ function layout() {
   return views.map((_, i) => ({ x: (i % cols) * w, y: Math.floor(i / cols) * h, w, h }));
 }
 
-// Fit the whole cycle's bounding box to the viewport for the current orbit direction.
-function positionCamera(view, aspect) {
-  const cam = view.camera;
+// Camera distance that fits the whole cycle's bounding box for the current orbit direction.
+function fitDistance(view, aspect) {
   const q = proxy.quaternion;
   const right = new THREE.Vector3(1, 0, 0).applyQuaternion(q);
   const up = new THREE.Vector3(0, 1, 0).applyQuaternion(q);
@@ -281,12 +290,19 @@ function positionCamera(view, aspect) {
     const z = p.dot(back);
     d = Math.max(d, z + Math.abs(p.dot(right)) / tanH, z + Math.abs(p.dot(up)) / tanV);
   }
-  d = Math.max(d * 1.08, 1e-3) * proxy.position.length();
+  return Math.max(d * 1.08, 1e-3);
+}
+
+function placeCamera(view, aspect, distance) {
+  const cam = view.camera;
+  const d = distance * proxy.position.length(); // the orbit controls' zoom
+  const back = new THREE.Vector3(0, 0, 1).applyQuaternion(proxy.quaternion);
   cam.position.copy(back).multiplyScalar(d).add(view.center);
-  cam.quaternion.copy(q);
+  cam.quaternion.copy(proxy.quaternion);
   cam.aspect = aspect;
-  cam.near = Math.max(1e-4 * d, d - 2 * view.radius);
-  cam.far = d + 2 * view.radius;
+  const reach = 2 * Math.max(view.radius, distance);
+  cam.near = Math.max(1e-4 * d, d - reach);
+  cam.far = d + reach;
   cam.updateProjectionMatrix();
 }
 
@@ -298,23 +314,28 @@ function render() {
   renderer.clear();
   renderer.setScissorTest(true);
   const rects = layout();
+  // the metrics sit above the pictures, not on them (unless that would squash them);
+  // one common height so that side-by-side pictures line up
+  const hud = !document.body.classList.contains('nohud');
+  let top = 0;
+  views.forEach((view, i) => {
+    const r = rects[i], label = view.label;
+    if (!label || !hud) return;
+    label.style.left = (r.x + 8) + 'px';
+    label.style.top = (r.y + 6) + 'px';
+    label.style.maxWidth = Math.max(80, r.w - 16) + 'px';
+    top = Math.max(top, label.offsetHeight + 10);
+  });
+  if (rects.length && top > 0.4 * rects[0].h) top = 0;
+  const aspects = rects.map((r) => r.w / Math.max(1, r.h - top));
+  const fits = views.map((view, i) => fitDistance(view, aspects[i]));
+  const shared = Math.max(...fits); // fit=shared: one scale for all, so sizes compare
   views.forEach((view, i) => {
     const r = rects[i];
-    const label = view.label;
-    // the metrics sit above the picture, not on it (unless that would squash it)
-    let top = 0;
-    if (label && !document.body.classList.contains('nohud')) {
-      label.style.left = (r.x + 8) + 'px';
-      label.style.top = (r.y + 6) + 'px';
-      label.style.maxWidth = Math.max(80, r.w - 16) + 'px';
-      top = label.offsetHeight + 10;
-      if (top > 0.4 * r.h) top = 0;
-    }
-    const h = r.h - top;
     const y = H - r.y - r.h; // WebGL's origin is bottom left
-    renderer.setViewport(r.x, y, r.w, h);
-    renderer.setScissor(r.x, y, r.w, h);
-    positionCamera(view, r.w / Math.max(1, h));
+    renderer.setViewport(r.x, y, r.w, r.h - top);
+    renderer.setScissor(r.x, y, r.w, r.h - top);
+    placeCamera(view, aspects[i], state.fit === 'shared' ? shared : fits[i]);
     renderer.render(view.scene, view.camera);
   });
   state.renders += 1;
@@ -346,7 +367,9 @@ function makeLabel(view) {
   if (m.seamError !== undefined) {
     const rel = m.seamError / m.size;
     rows.push([`seam error ${fmt(m.seamError)} (${fmt(100 * rel, 4)} % of size)`, rel > 1e-3]);
-    rows.push([`seam step ${fmt(m.seamStepRatio, 2)} × the median step`, m.seamStepRatio > 3]);
+    if (m.seamContinuity !== undefined) {
+      rows.push([`seam continuity ${fmt(m.seamContinuity, 2)} (about 1 or less when seamless)`, m.seamContinuity > 3]);
+    }
   } else {
     rows.push(['no animation (static mesh)']);
   }
@@ -444,6 +467,7 @@ function wireHud() {
 async function main() {
   if (params.get('hud') === '0') document.body.classList.add('nohud');
   state.loop = params.get('loop') === 'once' ? 'once' : 'repeat';
+  state.fit = params.get('fit') === 'shared' ? 'shared' : 'own';
   const still = params.has('t');
   const t0 = numberParam('t', 0);
   const speed = numberParam('speed', 1);
@@ -501,7 +525,7 @@ async function main() {
     vertices: v.vertices, triangles: v.triangles, morphTargets: v.morphTargets, joints: v.joints,
     clips: v.clips, hasSpine: !!v.spine, spinePoints: v.spine ? v.spine.S : 0,
     units: v.info && v.info.units ? v.info.units : null,
-    seamError: v.metrics.seamError ?? null, seamStepRatio: v.metrics.seamStepRatio ?? null,
+    seamError: v.metrics.seamError ?? null, seamContinuity: v.metrics.seamContinuity ?? null,
     size: v.metrics.size, center: v.center.toArray(), radius: v.radius,
   }));
   state.clips = views.reduce((n, v) => n + v.clips.length, 0);
