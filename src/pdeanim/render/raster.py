@@ -646,9 +646,14 @@ def render(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_CO
     if shading == "flat" and len(F):
         face_n = _normalise(np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]]))
     pix = np.flatnonzero(tri_img >= 0)
-    table = _face_table(P, N, C, coef, F, sx, sy, iz, face_n)
-    rgb, iz_pix = _shade(table[tri_img[pix]], (pix % W) + 0.5, (pix // W) + 0.5, lights, ambient, specular,
-                         shininess)
+    t = tri_img[pix]
+    # the shading table only for faces that won a pixel (often a small part of a dense mesh)
+    seen = np.zeros(len(F), bool)
+    seen[t] = True
+    vis = np.flatnonzero(seen)
+    slot = np.cumsum(seen) - 1
+    table = _face_table(P, N, C, coef[vis], F[vis], sx, sy, iz, None if face_n is None else face_n[vis])
+    rgb, iz_pix = _shade(table[slot[t]], (pix % W) + 0.5, (pix // W) + 0.5, lights, ambient, specular, shininess)
     # 0..255 throughout; straight to uint8 when there is no supersampling to average
     dtype = np.uint8 if ss == 1 else np.float32
     img = np.empty((H * W, 3), dtype)
