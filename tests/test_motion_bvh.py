@@ -149,3 +149,30 @@ def test_cmu_retarget_follows_bone_directions(tmp_path):
     mp.write_text(json.dumps({v: k for k, v in CMU_NAMES.items()}))
     m2 = retarget(b, mapping=mp)
     np.testing.assert_allclose(m2.rotations, m.rotations, atol=1e-12)
+
+
+@needs_cmu
+def test_z_up_source_is_turned_upright():
+    from scipy.spatial.transform import Rotation
+
+    from pdeanim.motion.bvh import BVH
+
+    b = load_bvh(CMU)
+    # a Z-up copy of the clip: the world turned by +90 deg about X (offsets C o, rotations C R C^T)
+    C = rotation_x(np.array(np.pi / 2))
+    R = C @ b.rotations() @ C.T
+    mot = b.motion.copy()
+    mot[:, :3] = mot[:, :3] @ C.T
+    for j, (ch, cols) in enumerate(zip(b.channels, b._columns())):
+        rot = [(n, c) for n, c in zip(ch, cols) if n.endswith("rotation")]
+        order = "".join(n[0] for n, _ in rot)
+        assert order == "ZYX"
+        mot[:, [c for _, c in rot]] = Rotation.from_matrix(R[:, j]).as_euler(order, degrees=True)
+    bz = BVH(b.path, b.names, b.parents, b.offsets @ C.T, b.channels,
+             {k: v @ C.T for k, v in b.end_sites.items()}, b.frame_time, mot, b.scale)
+    assert bz.positions()[:, 0, 2].mean() > 0.8  # really Z up
+    m = retarget(b)
+    mz = retarget(bz, up="z")
+    np.testing.assert_allclose(mz.positions(), m.positions(), atol=1e-9)
+    with pytest.raises(PdeanimError, match="unknown up axis 'x'"):
+        retarget(b, up="x")

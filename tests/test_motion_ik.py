@@ -127,3 +127,18 @@ def test_ik_errors():
         solve_limb(sk, R, None, IKHandle("head", np.zeros((2, 3))))
     with pytest.raises(PdeanimError, match=r"target must be \(2, 3\)"):
         solve_limb(sk, R, None, IKHandle("l_foot", np.zeros((3, 3))))
+
+
+def test_knee_never_flips_along_a_sweep():
+    n = 2001
+    a = np.zeros((n, 3))
+    x = np.linspace(-0.7, 0.7, n)
+    t = np.stack([0.1 * np.sin(3 * x), -0.45 - 0.3 * x ** 2, x], 1)  # under and around the hip
+    mid, end, flex = two_bone_ik(a, t, a + [0, 0, 1.0], L1, L2)
+    step = np.linalg.norm(np.diff(mid, axis=0), axis=1)
+    tstep = np.linalg.norm(np.diff(t, axis=0), axis=1)
+    assert step.max() < 20 * tstep.max()  # continuous: no jump to the other side
+    u = end / np.linalg.norm(end, axis=1, keepdims=True)
+    off = mid - np.sum(mid * u, 1, keepdims=True) * u
+    w = np.array([0, 0, 1.0]) - u[:, 2:3] * u
+    assert np.all(np.sum(off * w, axis=1) > 0)

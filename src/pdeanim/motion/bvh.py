@@ -401,8 +401,11 @@ def _frame(primary, secondary=None):
 REST_EQUIVALENT = ("l_foot", "r_foot", "l_toe", "r_toe")
 
 
+UP_AXES = ("y", "z")
+
+
 def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: bool = True,
-             rest_equivalent=REST_EQUIVALENT) -> Motion:
+             rest_equivalent=REST_EQUIVALENT, up: str = "y") -> Motion:
     """Retarget a BVH clip onto ``skeleton`` (default :func:`human_skeleton`).
 
     Parameters
@@ -415,6 +418,9 @@ def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: b
     rest_equivalent : sequence of str
         Our joints whose rest orientation matches the source's (identity correction);
         default the feet and toes.
+    up : {"y", "z"}
+        The source's up axis. CMU BVH is Y up (default); ``"z"`` turns a Z-up source
+        (MakeHuman animations, many exporters) by -90 degrees about X, so +Z becomes +Y.
     ground : bool
         Shift the clip vertically so the 10th percentile of the lowest sole point per frame
         is on y = 0 (needs the built-in sole joints; skipped if absent).
@@ -447,11 +453,20 @@ def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: b
     if root_name not in ours_to_theirs:
         raise PdeanimError(f"{where}: the mapping must map a joint of {bvh.path} onto our root {root_name!r}; "
                            f"it maps {sorted(ours_to_theirs)}")
+    if up not in UP_AXES:
+        raise PdeanimError(f"retarget: unknown up axis {up!r}; valid: {', '.join(UP_AXES)}")
     src_sk = bvh.skeleton()
     Rs = bvh.rotations()
     root_s, local_s = bvh.translations()
     Gs = src_sk.fk(Rs, root_s, local_s)
     Ps = src_sk.rest_positions()
+    if up == "z":
+        # the whole source world turned by C: positions C p, rest-relative rotations C G C^T
+        C = rotation_x(np.array(-np.pi / 2))
+        Gs = Gs.copy()
+        Gs[..., :3, :3] = C @ Gs[..., :3, :3] @ C.T
+        Gs[..., :3, 3] = Gs[..., :3, 3] @ C.T
+        Ps = Ps @ C.T
     Po = sk.rest_positions()
     F, J = Rs.shape[0], sk.n_joints
     A = np.broadcast_to(np.eye(3), (J, 3, 3)).copy()
