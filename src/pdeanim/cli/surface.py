@@ -34,7 +34,7 @@ def load_curve_set(spec: str):
             from ..shapes import fish
 
             for species in fish.species_names():
-                builtins[species] = lambda s=species: fish.fish_curves(s)
+                builtins[species] = lambda s=species: fish.fish_curve_set(s)
         except (ImportError, AttributeError):
             pass
         key = spec.split(":", 1)[1]
