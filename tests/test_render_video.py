@@ -51,6 +51,8 @@ def test_mp4_round_trip_frame_count_and_size(tmp_path):
     assert write_video(path, frames(10), fps=12) == 10
     back = iio.imread(path)
     assert back.shape == (10, 48, 64, 3)
+    meta = iio.immeta(path)
+    assert meta["codec"] == "h264" and meta["pix_fmt"].startswith("yuv420p") and meta["fps"] == 12
     # H.264 is lossy but close
     assert np.abs(back.astype(int) - frames(10).astype(int)).mean() < 6
 
@@ -122,6 +124,7 @@ def test_render_animation_writes_exactly_the_stored_frames(tmp_path):
     path = render_animation(anim, tmp_path / "tube.mp4", width=96, height=64, view="top", quiet=True)
     back = iio.imread(path)
     assert back.shape == (8, 64, 96, 3)  # F frames, no closing duplicate of frame 0
+    assert iio.immeta(path)["duration"] == pytest.approx(anim.duration, abs=0.01)  # T = F / fps
     # the loop is seamless: the last frame differs from the first by one step, like any two neighbours
     diff = [np.abs(back[k].astype(int) - back[(k + 1) % 8].astype(int)).mean() for k in range(8)]
     assert max(diff) < 3 * min(diff) + 1

@@ -339,8 +339,8 @@ def _scene(vertices, faces, color, meshes):
     for v, f, col, name in items:
         v = _points(v, name)
         f = _faces(f, len(v), name)
-        c = np.asarray(col, dtype=object if isinstance(col, str) else None)
-        if not isinstance(col, str) and c.ndim == 2:
+        if not isinstance(col, str) and np.ndim(col) == 2:
+            c = np.asarray(col)
             if c.shape != (len(v), 3):
                 raise PdeanimError(f"{name}: per-vertex colours must have shape ({len(v)}, 3), got {c.shape}")
             vc = _rgb(c, f"{name} color")

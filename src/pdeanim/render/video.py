@@ -72,7 +72,7 @@ def _as_uint8(frame, k) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
-def _pad_even(a, colour=None) -> np.ndarray:
+def _pad_even(a) -> np.ndarray:
     """H.264 with yuv420p needs even sizes: add one edge row/column (replicated) where odd."""
     h, w = a.shape[:2]
     if h % 2 == 0 and w % 2 == 0:
@@ -262,7 +262,8 @@ def render_animation(animation, path, force=False, width=640, height=480, view="
     animation : pdeanim.animation.Animation
     path : str or Path
         ``.mp4`` or ``.gif``: the F stored frames, looping seamlessly (no
-        closing duplicate). ``.png``: a filmstrip of frames (:func:`pdeanim.render.plots.filmstrip`).
+        closing duplicate). ``.png``: a filmstrip of frames 1, 6, 12, 18, 24
+        (:func:`pdeanim.render.plots.filmstrip`), panels at most 400 x 300.
     force : bool
         Overwrite an existing file.
     width, height : int
