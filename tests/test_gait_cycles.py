@@ -188,3 +188,19 @@ def test_parameters():
         gait_cycle("walk", 10, stance=1.2)
     with pytest.raises(PdeanimError, match="frames"):
         gait_cycle("walk", 1)
+
+
+@pytest.mark.parametrize("kind", ["walk", "run"])
+def test_c1_across_the_foot_events(cycles, kind):
+    """Positions and velocities are continuous at heel strike, foot flat, heel off and toe off."""
+    c = cycles[kind]
+    p = c.params
+    sk = c.skeleton
+    dt = 1e-6
+    for ev in (0.0, p.foot_flat, p.heel_off, p.stance, 0.5, 0.5 + p.stance):
+        t = ev * c.period + np.array([-dt, 0.0, dt])
+        e = c.evaluate(t)
+        Q = sk.positions(e["rotations"], e["root_translation"])
+        v_before = (Q[1] - Q[0]) / dt
+        v_after = (Q[2] - Q[1]) / dt
+        assert np.abs(v_after - v_before).max() < 1e-3, ev  # a kink would jump by ~0.1-1 m/s

@@ -189,12 +189,18 @@ def _stance_pose(p, prm: GaitParams, foot, heel_z0):
     heel_pt = np.stack([np.full_like(p, x), np.zeros_like(p), hz], axis=-1)
     toe_pt = heel_pt + (toe - heel)
     pitch = np.where(p < p1, -prm.heel_pitch * (1 - _ease(p / p1)),
-                     np.where(p < p2, 0.0, prm.toe_off_pitch * _ease((p - p2) / (b - p2))))
+                     np.where(p < p2, 0.0, prm.toe_off_pitch * np.clip((p - p2) / (b - p2), 0, None) ** 2))
     a_heel = heel_pt + _rx_apply(pitch, ankle - heel)
     a_toe = toe_pt + _rx_apply(pitch, ankle - toe)
     anc = np.where((p < p2)[:, None], a_heel, a_toe)
     toe_rot = np.where(p < p2, 0.0, -pitch)
     return anc, pitch, toe_rot
+
+
+def _rx_deriv(pitch, v):
+    """d/dpitch of _rx_apply(pitch, v) for a scalar pitch -> (3,)."""
+    c, s = np.cos(pitch), np.sin(pitch)
+    return np.array([0.0, -v[1] * s - v[2] * c, v[1] * c - v[2] * s])
 
 
 def _foot_track(p, prm: GaitParams, foot):
@@ -211,12 +217,18 @@ def _foot_track(p, prm: GaitParams, foot):
     A_hs = a_hs[0] + [0.0, 0.0, z0]
     s = np.where(st, 0.0, (p - b) / (1.0 - b))
     W = _W(s)
-    z = A_to[2] - v * T * (1 - b) * s + (A_hs[2] - A_to[2] + v * T * (1 - b)) * _Wz(s)
+    # the toe rocker ends with the foot still rotating (pitch ~ u^2): the swing starts with the
+    # same pitch rate and the ankle velocity it gives, carried by h(s) = s (1 - s)^2
+    Ts = (1 - b) * T
+    dpsi = 2 * prm.toe_off_pitch / ((b - prm.heel_off) * T)
+    dank = dpsi * _rx_deriv(prm.toe_off_pitch, ankle - toe)
+    h = s * (1 - s) ** 2 * Ts
+    z = A_to[2] - v * T * (1 - b) * s + (A_hs[2] - A_to[2] + v * T * (1 - b)) * _Wz(s) + dank[2] * h
     # 1 - cos^2k: zero slope at lift-off and touch-down (C1) but k times quicker off the floor
     lift = 1.0 - np.cos(np.pi * s) ** (2 * prm.lift_sharpness)
-    y = A_to[1] + (A_hs[1] - A_to[1]) * W + prm.step_height * lift
-    pitch_sw = prm.toe_off_pitch + (-prm.heel_pitch - prm.toe_off_pitch) * W
-    toe_sw = -prm.toe_off_pitch * (1 - W)
+    y = A_to[1] + (A_hs[1] - A_to[1]) * W + prm.step_height * lift + dank[1] * h
+    pitch_sw = prm.toe_off_pitch + (-prm.heel_pitch - prm.toe_off_pitch) * W + dpsi * h
+    toe_sw = -prm.toe_off_pitch * (1 - W) - dpsi * h
     sw = np.stack([np.full_like(p, x), y, z], axis=-1)
     anc = np.where(st[:, None], anc_st, sw)
     return anc, np.where(st, pitch_st, pitch_sw), np.where(st, toe_st, toe_sw), st
