@@ -261,6 +261,16 @@ def test_fit_camera_orientation_conventions():
     assert side.project(high, 640, 480)[1][0] < side.project(low, 640, 480)[1][0]  # Y up is image up
 
 
+def test_fit_camera_axis_names_and_other_up_axes():
+    pts = np.array([[-0.1, -0.1, -1.0], [0.1, 0.1, 0.0]])
+    a, b = fit_camera(pts, "side", up="Y", front="+z"), fit_camera(pts, "side", up=(0, 1, 0), front=(0, 0, 1))
+    assert np.allclose(a.eye, b.eye) and np.allclose(a.up, b.up)
+    zup = fit_camera(pts, "side", up="z", front="y")  # a Z-up model facing +Y: image up is +Z
+    assert np.allclose(zup.basis()[1], [0, 0, 1], atol=1e-9)
+    with pytest.raises(PdeanimError, match="X, Y, Z"):
+        fit_camera(pts, "side", up="w")
+
+
 def test_bounds_box_form_frames_the_corners():
     box = np.array([[-1.0, -0.5, -2.0], [1.0, 0.5, 0.0]])
     cam = fit_camera(box, "three_quarter")

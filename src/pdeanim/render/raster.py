@@ -173,10 +173,24 @@ def look_at(eye, target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=30.0) -> Camera
     return cam
 
 
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
+         "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
+
+
+def _axis(value, name):
+    """A 3-vector, or an axis name such as ``"Y"`` or ``"-z"``."""
+    if isinstance(value, str):
+        key = value.strip().lower().lstrip("+")
+        if key not in _AXES:
+            raise PdeanimError(f"fit_camera: {name} must be a 3-vector or one of X, Y, Z, -X, -Y, -Z; got {value!r}")
+        return np.array(_AXES[key])
+    return np.asarray(value, float)
+
+
 def _view_directions(view, up, front):
     """(direction from target to eye, image-up vector) for a named view."""
-    up = _unit(up, "up")
-    front = np.asarray(front, float)
+    up = _unit(_axis(up, "up"), "up")
+    front = _axis(front, "front")
     front = _unit(front - np.dot(front, up) * up, "front")
     lateral = np.cross(up, front)  # +X for Y up and +Z front
     if view == "side":
@@ -205,8 +219,9 @@ def fit_camera(bounds, view="side", up=(0.0, 1.0, 0.0), front=(0.0, 0.0, 1.0), f
         ``side`` looks along the lateral axis (X for Y up, +Z front) with the
         front on the right; ``top`` looks down the up axis with the front on the
         right; ``three_quarter`` looks from front-left and above.
-    up, front : (3,) float
-        The model's up axis (Y) and facing direction (+Z).
+    up, front : (3,) float or str
+        The model's up axis (Y) and facing direction (+Z), as vectors or axis
+        names (``"Y"``, ``"-Z"``...).
     fov : float
         Vertical field of view in degrees.
     aspect : float
@@ -365,7 +380,7 @@ def _rasterize(sx, sy, iz, faces, W, H, cull=False):
     -------
     tri : (H*W,) int64, -1 where no triangle covers the pixel centre.
     coef : (nF, 12) per-triangle plane coefficients [A0 B0 C0 A1 B1 C1 A2 B2 C2 Az Bz Cz]
-        so that barycentric w_k = A_k x + B_k y + C_k and 1/depth = Az x + By y + Cz
+        so that barycentric w_k = A_k x + B_k y + C_k and 1/depth = Az x + Bz y + Cz
         at pixel centre (x, y).
     """
     nF = len(faces)
@@ -463,7 +478,7 @@ def _rasterize(sx, sy, iz, faces, W, H, cull=False):
 
 
 def _draw_polylines(img, iz_img, lines, cam, W, H, scale, bias):
-    """Stamp polylines into ``img`` (H, W, 3) float, in list order (later ones on top)."""
+    """Stamp polylines into ``img`` (H, W, 3), values 0..255, in list order (later ones on top)."""
     for line in lines:
         pts = line.points
         if line.closed and len(pts) > 2:
