@@ -173,6 +173,11 @@ def test_parameters():
     assert c.period == pytest.approx(1.0)
     c = gait_cycle("walk", 10, speed=1.2, step_length=0.66)
     assert c.params.cadence == pytest.approx(1.2 * 60 / 0.66)
+    import json
+
+    meta = json.loads(json.dumps(c.metadata()))
+    assert meta["gait"] == "walk" and meta["params"]["step_length"] == pytest.approx(0.66)
+    assert c.fk().shape == (10, c.skeleton.n_joints, 4, 4)
     c = gait_cycle("walk", 10, height=1.6)
     assert c.skeleton.rest_positions()[:, 1].max() == pytest.approx(1.6)
     assert set(PRESETS) == {"walk", "run", "paper"}

@@ -381,6 +381,10 @@ class Motion:
         """(F, J, 3) joint positions, metres."""
         return self.skeleton.positions(self.rotations, self.root_translation)
 
+    def fk(self) -> np.ndarray:
+        """(F, J, 4, 4) global joint transforms."""
+        return self.skeleton.fk(self.rotations, self.root_translation)
+
 
 def _frame(primary, secondary=None):
     """Orthonormal frame: first axis along ``primary``, second towards ``secondary``."""

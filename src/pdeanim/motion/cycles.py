@@ -158,10 +158,15 @@ class MocapCycle:
         return {"rotations": quat_to_matrix(q), "root_translation": root}
 
     def positions(self, times=None) -> np.ndarray:
+        """(N, J, 3) joint positions at the stored frames (or at ``times``)."""
+        return self.fk(times)[..., :3, 3]
+
+    def fk(self, times=None) -> np.ndarray:
+        """(N, J, 4, 4) global joint transforms at the stored frames (or at ``times``)."""
         if times is None:
-            return self.skeleton.positions(self.rotations, self.root_translation)
+            return self.skeleton.fk(self.rotations, self.root_translation)
         e = self.evaluate(times)
-        return self.skeleton.positions(e["rotations"], e["root_translation"])
+        return self.skeleton.fk(e["rotations"], e["root_translation"])
 
     def seam_error(self) -> dict:
         """Mismatch of the raw splines between t = 0 and t = T: value and first derivative."""

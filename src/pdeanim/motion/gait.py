@@ -30,19 +30,31 @@ gives exactly the pose at ``t = 0``.
     ``H, HR, HRF, L, LR`` are parameters (``HR = HRF = LR = 0`` by default).
 
 ``walk`` / ``run`` (defaults fixed from published gait data)
-    Fix those flaws: the feet are in antiphase on both axes; each foot is flat
-    on the floor during stance and moves backwards at exactly the walking
-    speed in the treadmill frame (so in the world frame it does not slide);
-    swing is a smooth lift with a C2 fore-aft profile; stance is ``stance`` of
-    the cycle (about 60 % walking, giving two double-support periods of about
-    10 %; about 37 % running, giving two flight phases); the pelvis bobs at
-    twice the stride frequency (highest at mid-stance walking, lowest running),
-    sways towards the stance leg, rotates (swing side forward) and lists (swing
-    side drops); the chest counter-rotates, the head stays level, and the arms
-    swing in counter-phase with the legs. The legs are solved by
-    :func:`~pdeanim.motion.ik.solve_limb` with the knees pointing forward; the
-    pelvis height is the highest that keeps every foot target inside
-    ``reach`` (default 99.5 %) of the leg length, so the targets are met exactly.
+    Fix those flaws. The feet are in antiphase on both axes (the left foot's
+    phase is shifted by half a cycle). Each stance is a foot *roll* on the
+    floor: a heel rocker (the foot pivots about the planted heel from
+    ``heel_pitch`` toe-up to flat, until ``foot_flat``), flat foot, then a toe
+    rocker from ``heel_off`` (the foot pivots about the ball, toes kept flat,
+    up to ``toe_off_pitch``); every planted point moves backwards at exactly
+    the walking speed in the treadmill frame, so in the world it does not
+    slide, and the sole never goes below y = 0. The swing is a C1 lift
+    (``step_height`` of the ankle, ``lift_sharpness`` for a quick clearance)
+    and a fore-aft profile that leaves with the toe-off velocity and lands with
+    the ground's, overshooting the landing point by about 1 cm. Stance is
+    ``stance`` of the cycle: 60 % walking (two double-support periods of
+    10 %), 36 % running (two flight phases of 14 %). The pelvis bobs at twice
+    the stride frequency (``bob_sign`` +1: highest at mid-stance, walking; -1:
+    lowest at mid-stance, running), sways towards the stance leg, rotates
+    (swing side forward, ``pelvis_rotation``) and lists (swing side drops,
+    ``pelvis_list``); the chest counter-rotates, the head stays level, the
+    trunk leans forward (``trunk_lean``), and the arms swing in counter-phase
+    with the legs with the elbows flexing as they come forward. The legs are
+    solved by :func:`~pdeanim.motion.ik.solve_limb` with the knees pointing
+    forward; the pelvis height is the highest that keeps every foot target
+    inside ``reach`` (default 99.5 %) of the leg length, so the targets are met
+    exactly, and ``foot_forward`` (default: optimised) places the stance under
+    the hip where the pelvis can ride highest. Every piece is C1 across the
+    foot events (heel strike, foot flat, heel off, toe off).
 
 Root motion
     ``in_place=True`` (default): treadmill frame, the pelvis stays over the
@@ -284,10 +296,20 @@ class GaitCycle:
 
     def positions(self, times=None) -> np.ndarray:
         """(F, J, 3) joint positions at the stored frames (or at ``times``)."""
+        return self.fk(times)[..., :3, 3]
+
+    def fk(self, times=None) -> np.ndarray:
+        """(F, J, 4, 4) global joint transforms at the stored frames (or at ``times``)."""
         if times is None:
-            return self.skeleton.positions(self.rotations, self.root_translation)
+            return self.skeleton.fk(self.rotations, self.root_translation)
         e = self.evaluate(times)
-        return self.skeleton.positions(e["rotations"], e["root_translation"])
+        return self.skeleton.fk(e["rotations"], e["root_translation"])
+
+    def metadata(self) -> dict:
+        """JSON-friendly description: kind, parameters, period, frames, root motion."""
+        return {"gait": self.kind, "params": params_dict(self.params), "period_s": self.period,
+                "frames": self.frames, "fps": self.fps, "in_place": self.in_place,
+                "forward_offset_m": [float(v) for v in self.forward_offset]}
 
     def treadmill_velocity(self) -> np.ndarray:
         """(3,) velocity to add to in-place positions to get the world frame (ground at rest)."""
