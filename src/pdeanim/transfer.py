@@ -31,6 +31,11 @@ from .extract.sections import Alignment
 
 METHODS = ("closest", "nearest")
 
+#: Axial distance weight for fish transfers (model frame, body along Z); see :func:`bind_closest`.
+#: Measured on Blub under a tropical-fish travelling wave: weight 1 -> 52 flipped triangles,
+#: 2 -> 21, 4 -> 2, 8 -> 0 (blub_low: 0 for every weight).
+FISH_AXIAL_WEIGHT = 8.0
+
 
 # ---------------------------------------------------------------- closest point on triangles
 def closest_point_on_triangles(p, a, b, c):
@@ -297,7 +302,7 @@ def _prepare(source_vertices, target_vertices, alignment):
     return src, tgt, al, al.to_model(tgt)
 
 
-def bind_nearest(source_vertices, target_vertices, alignment=None) -> Binding:
+def bind_nearest(source_vertices, target_vertices, alignment=None, axial_weight=1.0) -> Binding:
     """The paper's map: every target vertex to its nearest source vertex (KD-tree).
 
     Parameters
@@ -306,6 +311,8 @@ def bind_nearest(source_vertices, target_vertices, alignment=None) -> Binding:
     target_vertices : (Vt, 3)   the target mesh at rest (target coordinates)
     alignment : Alignment, optional
         Maps target coordinates to source coordinates (default identity).
+    axial_weight : float
+        Weight of distances along the source's Z axis (see :func:`bind_closest`).
 
     Returns
     -------
@@ -314,38 +321,29 @@ def bind_nearest(source_vertices, target_vertices, alignment=None) -> Binding:
     from scipy.spatial import cKDTree
 
     src, tgt, al, tq = _prepare(source_vertices, target_vertices, alignment)
-    d, i = cKDTree(src).query(tq, k=1, workers=-1)
-    return Binding("nearest", i.astype(np.int64)[:, None], np.ones((len(tgt), 1)), tgt, src, al, d)
+    w = _check_axial(axial_weight)
+    _, i = cKDTree(_axial(src, w)).query(_axial(tq, w), k=1, workers=-1)
+    d = np.linalg.norm(src[i] - tq, axis=1)
+    return Binding("nearest", i.astype(np.int64)[:, None], np.ones((len(tgt), 1)), tgt, src, al, d,
+                   {"axial_weight": w})
 
 
-def _median_edge(vertices, faces) -> float:
-    t = vertices[faces]
-    e = np.linalg.norm(t - np.roll(t, 1, axis=1), axis=2)
-    return float(np.median(e))
+def _axial(points, axial_weight):
+    """Stretch (..., 3) points along Z (the model's body axis) by ``axial_weight``."""
+    if axial_weight == 1.0:
+        return points
+    return points * np.array([1.0, 1.0, float(axial_weight)])
 
 
-def _umbrella(vertices, faces):
-    """Row-normalised vertex adjacency (uniform Laplacian averaging) of a welded copy.
-
-    Returns (M (Vw, Vw) CSR, index (V,) welded id of every vertex).
-    """
-    from scipy.sparse import coo_matrix, diags
-
-    from .extract.load import weld
-
-    W = weld(vertices, faces)
-    f = W.faces
-    n = len(W.vertices)
-    r = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
-    c = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
-    A = coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
-    A.data[:] = 1.0
-    deg = np.asarray(A.sum(axis=1)).ravel()
-    return diags(1.0 / np.maximum(deg, 1.0)) @ A, W.index, deg > 0
+def _check_axial(axial_weight):
+    w = float(axial_weight)
+    if not (np.isfinite(w) and w > 0):
+        raise PdeanimError(f"axial_weight must be a positive number, got {axial_weight!r}")
+    return w
 
 
-def bind_closest(source_vertices, source_faces, target_vertices, alignment=None, target_faces=None,
-                 far=(0.5, 2.0), iterations=0, k=16) -> Binding:
+def bind_closest(source_vertices, source_faces, target_vertices, alignment=None, axial_weight=1.0,
+                 k=16) -> Binding:
     """Bind every target vertex to the exact closest point of the triangulated source surface.
 
     Parameters
@@ -353,77 +351,44 @@ def bind_closest(source_vertices, source_faces, target_vertices, alignment=None,
     source_vertices : (Vs, 3), source_faces : (nF, 3)   the PDE surface mesh at rest
     target_vertices : (Vt, 3)   the target mesh at rest (target coordinates)
     alignment : Alignment, optional   target -> source coordinates (default identity)
-    target_faces : (nFt, 3), optional
-        The target's triangles. With them, the binding of vertices that stand
-        off the surface is regularised (below); without them it is the pure
-        closest point everywhere.
-    far : (f0, f1)
-        Regularisation ramp, in units of the source's median edge length h.
-        A closest-point map jumps where a vertex is about equidistant from two
-        parts of the surface (its medial axis), which tears fin tips and
-        separate shells that the fit did not reach. So the *bound points* of
-        vertices farther than f0·h from the surface are replaced, with a weight
-        rising smoothly to 1 at f1·h, by the average of their neighbours' bound
-        points (``iterations`` Jacobi sweeps over the target's edges: a
-        harmonic extension from the vertices on the surface), and the result
-        is projected back onto the surface (closest point, barycentric
-        weights). Vertices within f0·h keep their exact closest point.
-    iterations : int
-        Jacobi sweeps of the regularisation (0 = pure closest point).
+    axial_weight : float
+        Distances along the source's Z axis (the body axis in the model frame)
+        count ``axial_weight`` times (1 = plain Euclidean closest point). A
+        closest-point map jumps where a vertex is about equidistant from two
+        parts of the surface; on a fish whose fins or tail the fit does not
+        follow exactly, such jumps run *along* the body and tear the mesh under
+        a travelling wave. Weighting the axial distance binds each vertex to
+        the surface near its own cross-section instead; fish transfers use
+        :data:`FISH_AXIAL_WEIGHT`.
     k : int
         Candidate triangles per query (see :meth:`TriangleLocator.query`).
 
     Returns
     -------
-    Binding with k = 3: the corners of the bound triangle and barycentric
-    weights. ``distance`` is each vertex's distance to its own closest point;
-    ``info['regularised']`` counts the vertices whose bound point moved.
+    Binding with k = 3: the corners of the closest triangle and their
+    barycentric weights; ``distance`` is the Euclidean distance from each
+    aligned target vertex to its bound point.
     """
     src, tgt, al, tq = _prepare(source_vertices, target_vertices, alignment)
+    w = _check_axial(axial_weight)
     faces = np.asarray(source_faces, dtype=np.int64)
     if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
         raise PdeanimError(f"source faces must have shape (nF, 3), got {faces.shape}")
     if faces.min() < 0 or faces.max() >= len(src):
         raise PdeanimError("source faces index vertices that do not exist")
-    loc = TriangleLocator(src, faces)
-    cp, d, fi, bary = loc.query(tq, k=k)
-    info = {"regularised": 0}
-    if target_faces is not None and iterations > 0 and far is not None:
-        tf = np.asarray(target_faces, dtype=np.int64)
-        h = _median_edge(src, faces)
-        f0, f1 = (float(x) * h for x in far)
-        t = np.clip((d - f0) / max(f1 - f0, 1e-300), 0.0, 1.0)
-        alpha = t * t * (3 - 2 * t)
-        info.update({"ramp_from": f0, "ramp_to": f1, "edge": h})
-        if alpha.any() and len(tf):
-            M, index, has_nbr = _umbrella(tq, tf)
-            nw = int(index.max()) + 1
-            # welded copies share one bound point (the mean) and one weight (the max)
-            cnt = np.bincount(index, minlength=nw).astype(float)
-            B = np.stack([np.bincount(index, cp[:, j], minlength=nw) for j in range(3)], 1) / cnt[:, None]
-            aw = np.zeros(nw)
-            np.maximum.at(aw, index, alpha)
-            aw[~has_nbr] = 0.0
-            B0 = B.copy()
-            for _ in range(int(iterations)):
-                B = (1 - aw)[:, None] * B0 + aw[:, None] * (M @ B)
-            moved = np.flatnonzero(aw[index] > 0)
-            if len(moved):
-                c2, _, f2, b2 = loc.query(B[index[moved]], k=k)
-                fi = fi.copy()
-                bary = bary.copy()
-                fi[moved] = f2
-                bary[moved] = b2
-            info["regularised"] = int(len(moved))
-    return Binding("closest", faces[fi], bary, tgt, src, al, d, info)
+    _, _, fi, bary = TriangleLocator(_axial(src, w), faces).query(_axial(tq, w), k=k)
+    idx = faces[fi]
+    bound = np.einsum("nk,nkd->nd", bary, src[idx])
+    d = np.linalg.norm(bound - tq, axis=1)
+    return Binding("closest", idx, bary, tgt, src, al, d, {"axial_weight": w})
 
 
-def bind(method, source_vertices, source_faces, target_vertices, alignment=None, target_faces=None) -> Binding:
+def bind(method, source_vertices, source_faces, target_vertices, alignment=None, axial_weight=1.0) -> Binding:
     """:func:`bind_closest` or :func:`bind_nearest` by name."""
     if method == "closest":
-        return bind_closest(source_vertices, source_faces, target_vertices, alignment, target_faces=target_faces)
+        return bind_closest(source_vertices, source_faces, target_vertices, alignment, axial_weight)
     if method == "nearest":
-        return bind_nearest(source_vertices, target_vertices, alignment)
+        return bind_nearest(source_vertices, target_vertices, alignment, axial_weight)
     raise PdeanimError(f"unknown transfer method {method!r}; valid methods: {', '.join(METHODS)}")
 
 
@@ -475,7 +440,7 @@ def auto_alignment(source_vertices, source_faces, target_vertices, target_faces,
 
 
 def transfer_animation(animation, target_vertices, target_faces, method="closest", alignment=None,
-                       binding=None, name=None):
+                       axial_weight=1.0, binding=None, name=None):
     """Carry ``animation`` (a PDE surface moving) onto a target mesh.
 
     Parameters
@@ -488,6 +453,9 @@ def transfer_animation(animation, target_vertices, target_faces, method="closest
     alignment : Alignment or 'auto', optional
         Target coordinates -> animation coordinates. None = identity; 'auto'
         = :func:`auto_alignment`.
+    axial_weight : float
+        Weight of distances along the animation's Z axis when binding (1 =
+        Euclidean; :data:`FISH_AXIAL_WEIGHT` for fish in the model frame).
     binding : Binding, optional
         Reuse a binding made earlier (then method/alignment are ignored).
 
@@ -507,7 +475,7 @@ def transfer_animation(animation, target_vertices, target_faces, method="closest
             if alignment != "auto":
                 raise PdeanimError(f"unknown alignment {alignment!r}; use 'auto', None or an Alignment")
             alignment = auto_alignment(animation.frames[0], animation.faces, tv, tf)
-        binding = bind(method, animation.frames[0], animation.faces, tv, alignment, target_faces=tf)
+        binding = bind(method, animation.frames[0], animation.faces, tv, alignment, axial_weight)
     frames = binding.apply(animation.frames)
     spine = None
     if animation.spine is not None:
@@ -520,6 +488,29 @@ def transfer_animation(animation, target_vertices, target_faces, method="closest
         "source_vertices": int(len(binding.source_rest)),
         "target_vertices": int(len(tv)),
         "bind_distance_source_units": {"mean": float(d.mean()), "max": float(d.max())},
+        "axial_weight": binding.info.get("axial_weight", 1.0),
         "alignment": binding.alignment.to_dict(),
     }
     return Animation(frames, tf.copy(), animation.fps, spine, meta, name or animation.name)
+
+
+def transfer_to_fit(animation, fit, method="closest", axial_weight=FISH_AXIAL_WEIGHT, name=None):
+    """Carry an animation of a fitted PDE body back onto the mesh it was fitted to.
+
+    Parameters
+    ----------
+    animation : Animation
+        Frames of the PDE surface in the model frame of ``fit`` (what animating
+        ``fit.curve_set.body()`` gives), frame 0 at rest.
+    fit : pdeanim.extract.fit.FitResult
+    method : 'closest' or 'nearest'
+    axial_weight : float
+        See :func:`bind_closest` (default :data:`FISH_AXIAL_WEIGHT`).
+
+    Returns
+    -------
+    Animation of the user's mesh in its own coordinates and units: the file's
+    vertices in file order, its faces, frame 0 equal to the mesh.
+    """
+    return transfer_animation(animation, fit.mesh.vertices, fit.mesh.faces, method=method,
+                              alignment=fit.alignment, axial_weight=axial_weight, name=name)

@@ -27,6 +27,9 @@ def add_parser(sub, name, help_text):
     p.add_argument("--align", default="auto",
                    help="auto (default: the fit's alignment recorded in the animation, else identity when the "
                         "meshes overlap, else principal axes), none (same coordinates), principal")
+    p.add_argument("--axial-weight", type=float, default=None,
+                   help="weight of distances along the body axis when binding (default: 8 when the target is "
+                        "aligned into a fish's model frame, 1 when the meshes share coordinates)")
     p.add_argument("--flip", action="store_true", help="with principal-axes alignment, take the target's other end "
                                                        "as the head")
     p.add_argument("--quality", metavar="QUALITY.json", default=None,
@@ -55,12 +58,14 @@ def run(args) -> int:
     import json
     import sys
 
+    import numpy as np
+
     from .._fileio import atomic_output, check_writable
     from ..errors import PdeanimError
     from ..extract.load import load_mesh
     from ..extract.sections import Alignment
     from ..io.npz import load_animation
-    from ..transfer import METHODS, auto_alignment, transfer_animation
+    from ..transfer import FISH_AXIAL_WEIGHT, METHODS, auto_alignment, transfer_animation
 
     if args.method not in METHODS:
         raise PdeanimError(f"--method {args.method!r} is unknown; valid methods: {', '.join(METHODS)}")
@@ -83,7 +88,11 @@ def run(args) -> int:
         else:
             al.info["mode"] = "recorded by pdeanim fit"
     print(f"transfer: alignment: {al.info.get('mode', al.info.get('axis_source'))}", file=sys.stderr)
-    res = transfer_animation(anim, mesh.vertices, mesh.faces, method=args.method, alignment=al)
+    identity = np.allclose(al.rotation, np.eye(3)) and np.allclose(al.origin, 0) and al.scale == 1.0
+    w = args.axial_weight if args.axial_weight is not None else (1.0 if identity else FISH_AXIAL_WEIGHT)
+    if not (np.isfinite(w) and w > 0):
+        raise PdeanimError(f"--axial-weight must be a positive number, got {w}")
+    res = transfer_animation(anim, mesh.vertices, mesh.faces, method=args.method, alignment=al, axial_weight=w)
     out_writer(args.output, res, args.force)
     print(f"{args.output}: {res.n_frames} frames of {res.n_vertices} vertices ({args.method}), "
           f"frame 0 = {args.target}")
