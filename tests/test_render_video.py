@@ -75,6 +75,22 @@ def test_gif_round_trip_frame_count_duration_loop(tmp_path):
         assert im.info.get("duration") == pytest.approx(50, abs=10)
 
 
+def test_gif_loop_keeps_its_period(tmp_path):
+    from pdeanim.render.video import gif_durations
+
+    d = gif_durations(24, 24.0)  # 41.7 ms a frame is not a whole number of centiseconds
+    assert sum(d) == 1000 and set(d) <= {40, 50} and len(d) == 24
+    assert sum(gif_durations(10, 30.0)) == 330  # 1/3 s to the nearest 10 ms
+    path = tmp_path / "p.gif"
+    write_video(path, frames(24), fps=24)
+    total = 0
+    with Image.open(path) as im:
+        for k in range(im.n_frames):
+            im.seek(k)
+            total += im.info["duration"]
+    assert total == 1000
+
+
 def test_png_single_image_and_refuses_many(tmp_path):
     img = frames(1)[0]
     write_video(tmp_path / "one.png", img)

@@ -15,8 +15,8 @@ import numpy as np
 from .._fileio import atomic_path, check_writable
 from ..errors import PdeanimError
 
-__all__ = ["VIDEO_FORMATS", "BACKENDS", "Progress", "write_video", "render_frames", "render_animation",
-           "animation_camera"]
+__all__ = ["VIDEO_FORMATS", "BACKENDS", "Progress", "write_video", "gif_durations", "render_frames",
+           "render_animation", "animation_camera"]
 
 #: Output extensions of :func:`write_video` and what they hold.
 VIDEO_FORMATS = {".mp4": "H.264 video (libx264, yuv420p)", ".gif": "looping GIF", ".png": "one image"}
@@ -92,8 +92,9 @@ def write_video(path, frames, fps=24.0, force=False, quality=8, progress=None):
         lazily for .mp4, so a long render never holds every frame in memory.
         A .png takes exactly one image.
     fps : float
-        Frames per second (.gif frames last ``1000 / fps`` ms, rounded by GIF
-        to 10 ms).
+        Frames per second. GIF delays are whole centiseconds, so .gif frames
+        last 1000 / fps ms rounded per frame such that the loop keeps its
+        period (see :func:`gif_durations`).
     force : bool
         Overwrite an existing file.
     quality : int
@@ -151,8 +152,20 @@ def _write_gif(tmp, it, fps, progress):
             progress.update()
     if images:
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], loop=0,
-                       duration=1000.0 / fps, disposal=1, optimize=False)
+                       duration=gif_durations(len(images), fps), disposal=1, optimize=False)
     return len(images)
+
+
+def gif_durations(n, fps):
+    """Per-frame GIF delays in ms (multiples of 10: GIF counts centiseconds) summing to the period.
+
+    ``1000 / fps`` is rarely a whole number of centiseconds (24 fps: 41.7 ms), so
+    a constant delay would drift the loop; rounding the frame *times* instead
+    keeps each delay within 10 ms of ``1000 / fps`` and the loop exactly ``n / fps``
+    seconds (to 10 ms). Rates above 50 fps get delays browsers slow down.
+    """
+    cs = np.round(np.arange(n + 1) * 100.0 / fps)
+    return [int(max(d, 1)) * 10 for d in np.diff(cs)]
 
 
 def _write_mp4(tmp, it, fps, quality, progress):
