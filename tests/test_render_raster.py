@@ -180,6 +180,17 @@ def test_backface_culling_same_picture_for_closed_mesh_and_drops_back_of_open_on
         render(v, bowl, cam, 100, 100, cull_backfaces=True)).sum()
 
 
+def test_chunked_rasterisation_gives_the_same_image(monkeypatch):
+    # big meshes are rasterised in chunks of triangles; the chunk size must not change a pixel
+    v, f = icosphere(3)
+    big = (np.array([[-30.0, -30, -2], [30, -30, -2], [0, 30, -2]]), np.array([[0, 1, 2]]), (0.9, 0.8, 0.2))
+    cam = look_at((0, 0, 4), (0, 0, 0), fov=40)
+    whole = render(v, f, cam, 90, 70, meshes=[big])
+    monkeypatch.setattr(raster, "_CHUNK", 50)
+    assert np.array_equal(render(v, f, cam, 90, 70, meshes=[big]), whole)
+    assert tuple(whole[0, 0]) != (255, 255, 255)  # the big triangle fills the background
+
+
 def test_vertex_normals_of_sphere_are_radial():
     v, f = icosphere(3)
     n = vertex_normals(v, f)
