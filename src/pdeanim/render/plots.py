@@ -107,7 +107,7 @@ def plot_spine_cycle(spines, path, axis_along=2, axis_lateral=0, force=False, bo
         order = np.argsort(along.mean(0))
         ax.plot(along.mean(0)[order], lateral.max(0)[order], "k--", lw=0.8, label="envelope")
         ax.plot(along.mean(0)[order], lateral.min(0)[order], "k--", lw=0.8)
-        ax.legend(loc="upper left", frameon=False, fontsize=8)
+        ax.legend(loc="best", frameon=False, fontsize=8)
     sm = cm.ScalarMappable(norm=norm, cmap=cmap)
     sm.set_array([])
     cb = fig.colorbar(sm, ax=ax, pad=0.02)
