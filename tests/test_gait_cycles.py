@@ -193,6 +193,10 @@ def test_parameters():
         gait_cycle("walk", 10, stance=1.2)
     with pytest.raises(PdeanimError, match="frames"):
         gait_cycle("walk", 1)
+    c = gait_cycle("walk", fps=30, cadence=120)
+    assert c.frames == 30 and c.fps == pytest.approx(30.0)
+    with pytest.raises(PdeanimError, match="fps"):
+        gait_cycle("walk", fps=-1)
 
 
 @pytest.mark.parametrize("kind", ["walk", "run"])

@@ -466,8 +466,8 @@ def _resolve_params(kind, overrides) -> GaitParams:
     return prm
 
 
-def gait_cycle(kind: str = "walk", frames: int = 60, *, skeleton: Skeleton | None = None,
-               in_place: bool = True, **params) -> GaitCycle:
+def gait_cycle(kind: str = "walk", frames: int | None = 60, *, fps: float | None = None,
+               skeleton: Skeleton | None = None, in_place: bool = True, **params) -> GaitCycle:
     """Build a seamless gait cycle.
 
     Parameters
@@ -475,6 +475,9 @@ def gait_cycle(kind: str = "walk", frames: int = 60, *, skeleton: Skeleton | Non
     kind : {"walk", "run", "paper"}
     frames : int
         Number of stored frames F on [0, T).
+    fps : float, optional
+        Instead of ``frames``: ``F = round(T * fps)``; the cycle's own ``fps``
+        (``F / T``) is then as close to it as a whole number of frames allows.
     skeleton : Skeleton, optional
         Default: :func:`human_skeleton` of ``height`` (1.75 m). Must have the
         built-in joint names.
@@ -490,9 +493,13 @@ def gait_cycle(kind: str = "walk", frames: int = 60, *, skeleton: Skeleton | Non
     """
     if kind not in GAITS:
         raise PdeanimError(f"unknown gait {kind!r}; valid gaits: {', '.join(GAITS)}")
-    if int(frames) != frames or frames < 2:
-        raise PdeanimError(f"gait: frames must be an integer >= 2, got {frames}")
     prm = _resolve_params(kind, params)
+    if fps is not None:
+        if not (np.isfinite(fps) and fps > 0):
+            raise PdeanimError(f"gait: fps must be a positive number, got {fps}")
+        frames = max(2, int(round(prm.period * fps)))
+    if frames is None or int(frames) != frames or frames < 2:
+        raise PdeanimError(f"gait: frames must be an integer >= 2, got {frames}")
     sk = human_skeleton(prm.height) if skeleton is None else skeleton
     for ch in LIMBS.values():
         for j in ch:
