@@ -57,8 +57,12 @@ def _tube_faces(nu, nv, offset=0):
     return np.array(faces) + offset
 
 
-def fish_animation(F=24, fps=24.0, drift=0.0):
-    """A fish-like tube along -Z bending in X with a travelling wave (whole cycles in T)."""
+def fish_animation(F=24, fps=24.0, drift=0.0, declare=False):
+    """A fish-like tube along -Z bending in X with a travelling wave (whole cycles in T).
+
+    ``drift`` moves it along +X by that much per cycle, so the loop does not close; with
+    ``declare`` the metadata says so (``forward_offset_m``, as ``pdeanim walk`` writes).
+    """
     from pdeanim.animation import Animation
 
     nu, nv = 48, 18
@@ -74,6 +78,8 @@ def fish_animation(F=24, fps=24.0, drift=0.0):
         frames.append((spine[:, None, :] + ring).reshape(-1, 3))
         spines.append(spine[::3])
     meta = {"units": "model", "species": "synthetic", "drift": drift}
+    if declare:
+        meta["forward_offset_m"] = [drift, 0.0, 0.0]
     return Animation(np.array(frames), _tube_faces(nu, nv), fps, np.array(spines), meta,
                      "drift" if drift else "fish")
 
@@ -126,9 +132,10 @@ def shots(tmp_path_factory):
     fish = fish_animation()
     files = [write_morph_glb(tmp / "fish.glb", fish), write_walk(tmp / "walk.glb"),
              write_morph_glb(tmp / "drift.glb", fish_animation(drift=0.6)),
-             write_morph_glb(tmp / "fish.gltf", fish)]  # JSON with the buffer as a data: URI
-    periods = [1.0, 1.0, 1.0]
-    fps = [24.0, 32.0, 24.0]
+             write_morph_glb(tmp / "fish.gltf", fish),  # JSON with the buffer as a data: URI
+             write_morph_glb(tmp / "forward.glb", fish_animation(drift=0.6, declare=True))]
+    periods = [1.0, 1.0, 1.0, 1.0, 1.0]
+    fps = [24.0, 32.0, 24.0, 24.0, 24.0]
     srv = ViewerServer(files)
     srv.start_background()
     plan = {}
@@ -151,6 +158,10 @@ def shots(tmp_path_factory):
     add("fish_wire", "files=0&t=0&wireframe=1")
     add("fish_nospine", "files=0&t=0&spine=0")
     add("fish_gltf", "files=3&t=0")
+    add("fish_03", "files=0&t=0.3")
+    add("forward_03", "files=4&t=0.3")
+    add("forward_before_T", "files=4&t=0.98958333")
+    add("forward_raw_before_T", "files=4&t=0.98958333&inplace=0")
     add("side_by_side", "files=0,1&t=0.25", hud=True, width=960, height=480)
     add("side_own", "files=0,1&t=0.25", width=960, height=480)
     add("side_shared", "files=0,1&t=0.25&fit=shared", width=960, height=480)
@@ -252,9 +263,21 @@ def test_a_loop_that_does_not_close_is_caught(shots):
     assert v["seamContinuity"] > 5, v
 
 
+def test_a_declared_forward_walk_is_shown_in_place(shots):
+    """forward_offset_m in the metadata: the drifting tube shown on a treadmill is the fish."""
+    assert _changed(_image(shots, "fish_03"), _image(shots, "forward_03"), tol=8) < 0.001
+    assert _changed(_image(shots, "fish_before_T"), _image(shots, "forward_before_T"), tol=8) < 0.001
+    v = _shot(shots, "forward_03")["viewer"]["views"][0]
+    assert v["inPlace"] is True and v["forward"] == [0.6, 0, 0] and v["seamContinuity"] < 1.5
+    # inplace=0 shows the file as stored: like the undeclared drift, it glides back at the seam
+    assert _changed(_image(shots, "drift_before_T"), _image(shots, "forward_raw_before_T"), tol=8) < 0.001
+    raw = _shot(shots, "forward_raw_before_T")["viewer"]["views"][0]
+    assert raw["inPlace"] is False and raw["seamContinuity"] > 5
+
+
 def test_metrics_of_the_files(shots):
     views = _shot(shots, "all_hud")["viewer"]["views"]
-    assert [v["name"] for v in views] == ["fish.glb", "walk.glb", "drift.glb", "fish.gltf"]
+    assert [v["name"] for v in views] == ["fish.glb", "walk.glb", "drift.glb", "fish.gltf", "forward.glb"]
     fish, walk = views[0], views[1]
     assert (fish["frames"], fish["fps"], fish["period"], fish["vertices"]) == (24, 24, 1, 48 * 18)
     assert fish["hasSpine"] and fish["spinePoints"] == 16 and fish["units"] == "model"

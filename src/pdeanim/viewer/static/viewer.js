@@ -3,7 +3,8 @@
 // Query parameters: t=SECONDS (paused still, mixer.setTime), loop=once (clamp at the
 // closing key: t=T shows the key at T instead of wrapping to 0), speed=X, wireframe=1,
 // spine=0|1, view=iso|side|top|front, fit=shared (one scale for all views; default: each
-// view fits its own cycle), hud=0 (canvas only), files=0,2 (a subset).
+// view fits its own cycle), inplace=0 (show a forward-walking cycle as stored instead of
+// on a treadmill), hud=0 (canvas only), files=0,2 (a subset).
 // When everything is loaded and drawn: window.__viewer.ready = true, document.title = 'ready'.
 // On failure: window.__viewer.error = '...', document.title = 'error'.
 import * as THREE from 'three';
@@ -19,7 +20,7 @@ const MAX_SAMPLED_VERTICES = 4000;
 const state = (window.__viewer = {
   ready: false, error: null, webgl: null, three: THREE.REVISION,
   clips: 0, morphTargets: 0, views: [],
-  time: 0, playing: true, speed: 1, wireframe: false, spine: true, loop: 'repeat', fit: 'own', renders: 0,
+  time: 0, playing: true, speed: 1, wireframe: false, spine: true, loop: 'repeat', fit: 'own', inplace: true, renders: 0,
 });
 
 function fail(message) {
@@ -45,17 +46,36 @@ let refPeriod = 0, refFps = 24, samePeriods = true;
 // ----------------------------------------------------------------------------- time
 
 function setLoopMode(view, once) {
+  view.loopOnce = !!once;
   for (const action of view.actions) {
     action.setLoop(once ? THREE.LoopOnce : THREE.LoopRepeat, Infinity);
     action.clampWhenFinished = true;
   }
 }
 
+// Where in its own loop a view is at global time t (seconds, on [0, T]).
+function viewPhase(view, t) {
+  if (!(view.period > 0)) return 0;
+  if (view.loopOnce) return Math.min(Math.max(t, 0), view.period);
+  return ((t % view.period) + view.period) % view.period;
+}
+
 function applyViewTime(view, t) {
   for (const action of view.actions) { action.paused = false; action.enabled = true; }
   view.mixer.setTime(t);
+  const phase = viewPhase(view, t);
+  if (view.offset) {
+    // Shown in place: a cycle that walks forward by `offset` (metadata forward_offset_m) has
+    // its closing key = frame 0, so the file itself glides back by the whole stride during
+    // the last frame interval. Subtract the steady forward motion, offset * phase / T, and
+    // add back the closing key's weight times offset, so the last interval ends at frame 0
+    // + offset instead: seamless on a treadmill.
+    const kf = phase * view.fps;
+    const closing = kf > view.frames - 1 ? Math.min(1, kf - (view.frames - 1)) : 0;
+    view.root.position.copy(view.offset).multiplyScalar(closing - phase / view.period);
+  }
   view.root.updateMatrixWorld(true);
-  updateSpine(view, t);
+  updateSpine(view, phase);
 }
 
 function applyTime(t) {
@@ -100,14 +120,12 @@ function makeSpine(view, info) {
   view.spine = { data, F, S, geometry, group };
 }
 
-function updateSpine(view, t) {
+function updateSpine(view, phase) {
   const sp = view.spine;
   if (!sp) return;
   sp.group.visible = state.spine;
+  sp.group.position.copy(view.root.position); // the in-place shift, when there is one
   // same LINEAR key interpolation as the morph weights; key F is frame 0 (the closing key)
-  let phase = t;
-  if (state.loop === 'once') phase = Math.min(Math.max(t, 0), view.period);
-  else if (view.period > 0) phase = ((t % view.period) + view.period) % view.period;
   const kf = phase * view.fps;
   const k = Math.min(Math.floor(kf), sp.F);
   const a = kf - k;
@@ -252,8 +270,14 @@ async function loadView(entry, index) {
   const view = {
     index, name: entry.name, url: entry.url, scene, root, camera, meshes, mixer, actions, info,
     period, fps, frames, vertices, triangles, morphTargets, joints, spine: null,
-    clips: gltf.animations.map((c) => c.name),
+    clips: gltf.animations.map((c) => c.name), offset: null, forward: null,
   };
+  const meta = info && info.metadata && typeof info.metadata === 'object' ? info.metadata : {};
+  const fwd = meta.forward_offset_m;
+  if (Array.isArray(fwd) && fwd.length === 3 && fwd.every(Number.isFinite) && fwd.some((x) => x !== 0)) {
+    view.forward = new THREE.Vector3(...fwd);
+    if (state.inplace && actions.length && frames >= 2) view.offset = view.forward.clone();
+  }
   setLoopMode(view, state.loop === 'once');
   makeSpine(view, info);
   const m = measure(view);
@@ -374,6 +398,11 @@ function makeLabel(view) {
     rows.push(['no animation (static mesh)']);
   }
   if (!view.spine) rows.push(['no spine in the file']);
+  if (view.forward) {
+    const d = `${fmt(view.forward.length())} ${units === 'model' ? 'units' : units}`;
+    rows.push([view.offset ? `walks ${d} per cycle: shown in place (inplace=0: as stored)`
+      : `walks ${d} per cycle; the closing key is frame 0, so it glides back at the seam`]);
+  }
   const meta = view.info && view.info.metadata ? view.info.metadata : null;
   const metaText = meta ? JSON.stringify(meta, null, 1) : '';
   const div = document.createElement('div');
@@ -407,7 +436,7 @@ function setWireframe(on) {
 function setSpine(on) {
   state.spine = !!on;
   $('spine').checked = state.spine;
-  for (const view of views) updateSpine(view, state.time);
+  for (const view of views) updateSpine(view, viewPhase(view, state.time));
 }
 
 function setSpeed(x) {
@@ -468,6 +497,7 @@ async function main() {
   if (params.get('hud') === '0') document.body.classList.add('nohud');
   state.loop = params.get('loop') === 'once' ? 'once' : 'repeat';
   state.fit = params.get('fit') === 'shared' ? 'shared' : 'own';
+  state.inplace = params.get('inplace') !== '0';
   const still = params.has('t');
   const t0 = numberParam('t', 0);
   const speed = numberParam('speed', 1);
@@ -525,6 +555,7 @@ async function main() {
     vertices: v.vertices, triangles: v.triangles, morphTargets: v.morphTargets, joints: v.joints,
     clips: v.clips, hasSpine: !!v.spine, spinePoints: v.spine ? v.spine.S : 0,
     units: v.info && v.info.units ? v.info.units : null,
+    forward: v.forward ? v.forward.toArray() : null, inPlace: !!v.offset,
     seamError: v.metrics.seamError ?? null, seamContinuity: v.metrics.seamContinuity ?? null,
     size: v.metrics.size, center: v.center.toArray(), radius: v.radius,
   }));
