@@ -233,6 +233,24 @@ def test_pdeanim_swim_output_in_blender(blender, tmp_path, species, extra, exts)
     assert g["blender_vertices"] == anim.n_vertices
 
 
+@pytest.mark.skipif(importlib.util.find_spec("pdeanim.cli.walk") is None,
+                    reason="pdeanim walk (src/pdeanim/cli/walk.py) is not written yet")
+def test_pdeanim_walk_output_in_blender(blender, tmp_path):
+    # a walker (metres, walks forward along +Z, fps = frames / period: not an integer)
+    cmd = [sys.executable, "-m", "pdeanim", "walk", "--frames", "12", "--grid", "11x11", "--quiet"]
+    for ext in (".glb", ".npz"):
+        r = subprocess.run(cmd + ["-o", str(tmp_path / f"walk{ext}")], capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stdout + r.stderr
+    from pdeanim.io.npz import load_animation
+
+    anim = load_animation(tmp_path / "walk.npz")
+    rc, rep, out = run_check(blender, tmp_path, anim.frames, "--glb", tmp_path / "walk.glb")
+    assert rc == 0, out
+    assert_report(rep, body_length(anim.frames))
+    g = rep["checks"]["glb"]
+    assert g["keys"] == anim.n_frames + 1 and g["key_timing_error_frames"] < 1e-3
+
+
 def test_skinned_glb_in_blender(blender, tmp_path):
     # the walkers' format: Blender's armature + ARMATURE modifier at the keys = our reader's frames
     from test_io_gltf import _bar_rig
