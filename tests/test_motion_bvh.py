@@ -176,3 +176,16 @@ def test_z_up_source_is_turned_upright():
     np.testing.assert_allclose(mz.positions(), m.positions(), atol=1e-9)
     with pytest.raises(PdeanimError, match="unknown up axis 'x'"):
         retarget(b, up="x")
+
+
+@needs_cmu
+def test_retarget_with_hinge_limits():
+    b = load_bvh(CMU)
+    m = retarget(b, limits=True)
+    for j in ("l_shin", "r_shin", "l_forearm", "r_forearm"):
+        a = m.skeleton.hinge_angles(m.rotations, j)
+        assert a.min() >= -1e-12 and a.max() <= np.deg2rad(150) + 1e-12
+    P = m.positions()
+    sk = m.skeleton
+    L = np.linalg.norm(P[:, 1:] - P[:, sk.parents[1:]], axis=-1)
+    np.testing.assert_allclose(L, np.broadcast_to(sk.bone_lengths[1:], L.shape), atol=1e-9)

@@ -409,7 +409,7 @@ UP_AXES = ("y", "z")
 
 
 def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: bool = True,
-             rest_equivalent=REST_EQUIVALENT, up: str = "y") -> Motion:
+             rest_equivalent=REST_EQUIVALENT, up: str = "y", limits: bool = False) -> Motion:
     """Retarget a BVH clip onto ``skeleton`` (default :func:`human_skeleton`).
 
     Parameters
@@ -425,6 +425,11 @@ def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: b
     up : {"y", "z"}
         The source's up axis. CMU BVH is Y up (default); ``"z"`` turns a Z-up source
         (MakeHuman animations, many exporters) by -90 degrees about X, so +Z becomes +Y.
+    limits : bool
+        Project the hinge joints (knees, elbows) onto their axes and clamp them to their
+        ranges (:meth:`Skeleton.apply_limits`). Mocap knees are not pure hinges and
+        CMU 12_03 hyperextends by up to ~5 degrees after retargeting; this removes it at
+        the cost of the small out-of-plane part of the shin and forearm motion.
     ground : bool
         Shift the clip vertically so the 10th percentile of the lowest sole point per frame
         is on y = 0 (needs the built-in sole joints; skipped if absent).
@@ -533,6 +538,8 @@ def retarget(bvh: BVH, skeleton: Skeleton | None = None, mapping=None, ground: b
             ls.append(np.linalg.norm(Ps[b] - Ps[a]) + np.linalg.norm(Ps[c] - Ps[b]))
     if lo:
         ratio = float(np.sum(lo) / np.sum(ls))
+    if limits:
+        Ro = sk.apply_limits(Ro)
     src_root = Gs[:, ours_to_theirs[root_name], :3, 3]
     root_translation = src_root * ratio - sk.offsets[0]
     shift = 0.0
