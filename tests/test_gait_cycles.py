@@ -213,3 +213,19 @@ def test_c1_across_the_foot_events(cycles, kind):
         v_before = (Q[1] - Q[0]) / dt
         v_after = (Q[2] - Q[1]) / dt
         assert np.abs(v_after - v_before).max() < 1e-3, ev  # a kink would jump by ~0.1-1 m/s
+
+
+def test_pelvic_rotation_and_list_signs(cycles):
+    c = cycles["walk"]
+    sk = c.skeleton
+    P = c.positions()
+    r, l_ = sk.index("r_thigh"), sk.index("l_thigh")
+    # right heel strike (t = 0): the right hip is rotated forward
+    assert P[0, r, 2] > P[0, l_, 2] + 0.005
+    # right mid-stance: the swing-side (left) hip drops
+    k = int(round(c.params.stance / 2 * FRAMES))
+    assert P[k, l_, 1] < P[k, r, 1] - 0.005
+    # the head stays level and facing +Z
+    G = c.fk()
+    np.testing.assert_allclose(G[:, sk.index("head"), :3, :3], np.broadcast_to(np.eye(3), (FRAMES, 3, 3)),
+                               atol=1e-12)
