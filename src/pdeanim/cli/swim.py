@@ -29,12 +29,12 @@ DEFAULT_SPECIES = "trout"
 class _Choice:
     """argparse type that names every valid value in its error."""
 
-    def __init__(self, what, valid):
-        self.what, self.valid = what, valid
+    def __init__(self, what, valid, plural=None):
+        self.what, self.valid, self.plural = what, valid, plural or what + "s"
 
     def __call__(self, text):
         if text not in self.valid:
-            raise argparse.ArgumentTypeError(f"unknown {self.what} {text!r}; valid {self.what}s: {', '.join(self.valid)}")
+            raise argparse.ArgumentTypeError(f"unknown {self.what} {text!r}; valid {self.plural}: {', '.join(self.valid)}")
         return text
 
 
@@ -56,7 +56,7 @@ def add_parser(sub, name, help_text):
                "envelopes; 'paper' is the paper's Eq. 11 with its Table 1 row for the species, a standing wave. "
                "Lengths are fractions of the body length L (model units, L = 1; --length scales the export).")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file (format from its extension)")
-    p.add_argument("--species", type=_Choice("species", SPECIES), default=DEFAULT_SPECIES,
+    p.add_argument("--species", type=_Choice("species", SPECIES, "species"), default=DEFAULT_SPECIES,
                    help=f"built-in fish: {', '.join(SPECIES)} (default {DEFAULT_SPECIES})")
     p.add_argument("--model", type=_Choice("model", MODELS), default="travelling",
                    help="travelling (default) or paper (Eq. 11 with Table 1)")
@@ -66,7 +66,7 @@ def add_parser(sub, name, help_text):
     p.add_argument("--fps", type=positive_float, default=24.0, help="frames per second (default 24); T = frames/fps")
     p.add_argument("--grid", type=grid, default=(41, 41), metavar="NUxNV",
                    help="grid per patch, NU x NV counting the seam column (default 41x41)")
-    p.add_argument("--loop", type=_Choice("loop policy", LOOPS), default="round",
+    p.add_argument("--loop", type=_Choice("loop policy", LOOPS, "policies"), default="round",
                    help="when a frequency makes no whole number of cycles in T: round it to the nearest that does "
                         "(default), extend the loop, or error")
     p.add_argument("--length", type=positive_float, default=None, metavar="METRES",
@@ -127,16 +127,47 @@ def _options(args):
 
 
 def _mesh_swim(args, options):
-    from ..errors import PdeanimError
+    """--mesh: fit + swim + transfer, writing the user's mesh with its own vertices and faces."""
+    import time
+    from pathlib import Path
 
+    from ..errors import PdeanimError
+    from ..io import write_animation
+
+    if not Path(args.mesh).exists():
+        raise PdeanimError(f"--mesh {args.mesh}: no such file")
     try:
-        from ..extract import fit_mesh  # noqa: F401
-        import pdeanim.transfer  # noqa: F401
-    except ImportError:
-        raise PdeanimError(
-            f"--mesh {args.mesh}: swimming your own mesh needs pdeanim.extract.fit_mesh and pdeanim.transfer, "
-            "which this installation does not have yet; swim a built-in species (--species) instead") from None
-    raise PdeanimError(f"--mesh {args.mesh}: the fit + swim + transfer path is not wired up in this version")
+        from ..motion.swim import swim_mesh
+    except ImportError as exc:  # pragma: no cover - every release has extract and transfer
+        raise PdeanimError(f"--mesh {args.mesh}: swimming your own mesh needs pdeanim.extract and "
+                           f"pdeanim.transfer ({exc})") from None
+    t0 = time.perf_counter()
+    if not args.quiet:
+        print(f"pdeanim swim: fitting a PDE body to {args.mesh}, then {args.species} ({args.model}) ...",
+              file=sys.stderr)
+    anim = swim_mesh(args.mesh, args.species, options, progress=not args.quiet)
+    note = anim.metadata.get("loop_note")
+    if note:
+        print(f"pdeanim swim: note: {note}", file=sys.stderr)
+    anim.metadata = _clean(anim.metadata)
+    if args.length:
+        # the mesh keeps its own units; --length rescales them so the fitted body is that long
+        factor = args.length / float(anim.fit.report.get("length", 1.0) or 1.0) if isinstance(anim.fit.report, dict) else 1.0
+        anim = anim.scaled(factor)
+    written = write_animation(args.output, anim, force=args.force)
+    m = anim.metadata["metrics"]
+    if args.report:
+        from ..metrics.swim import format_report
+
+        print(format_report(m))
+    if not args.quiet:
+        fv = m.get("from_vertices", {})
+        print(f"pdeanim swim: {anim.n_frames} frames x {anim.n_vertices} vertices (the input's own), seam error "
+              f"{m['seam_error']:.1e} L, travelling index {fv.get('travelling_index', float('nan')):.2f} on the mesh "
+              f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+        for path in written:
+            print(f"  wrote {path}", file=sys.stderr)
+    return 0
 
 
 def _clean(obj):

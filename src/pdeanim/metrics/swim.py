@@ -310,8 +310,10 @@ def cycle_metrics(rig, animation, state) -> dict:
     if rig.options.forward:
         shift[2] = speed * T
     seam = seam_error(X_T[0] - shift, animation.frames[0])
-    xi = np.linspace(0.0, 1.0, 101)
-    y = rig.lateral(state, xi)
+    tail = rig.tail_xi
+    xi = np.linspace(0.0, tail, 101)
+    y = rig.lateral(state, xi)  # model units = fractions of L
+    xi = xi / tail
     k = dominant_harmonic(y)
     env = amplitude_envelope(y, k)
     lam, direction = wavelength(xi, y, harmonic=k)
@@ -320,7 +322,7 @@ def cycle_metrics(rig, animation, state) -> dict:
         direction = "standing"
     f = k / T
     d = rig.deformer
-    inside = d.xi <= 1.0 + 1e-12
+    inside = d.xi <= tail + 1e-12
     centre = state.centre[:, inside]
     if rig.options.forward:
         centre = centre - (speed * state.t)[:, None, None] * np.array([0.0, 0.0, 1.0])
@@ -349,6 +351,8 @@ def cycle_metrics(rig, animation, state) -> dict:
     }
     if isinstance(rig.model, PaperModel):
         out["table1_nodes_xi"] = (rig.model.nodes() * rig.spine_length).tolist()
+    if d.slope_clipped:
+        out["note"] = "the fitted spine bends in the swimming plane; where it turns, the lateral slope was limited"
     try:
         out["from_vertices"] = frames_report(animation.frames, animation.fps, speed=speed if speed > 0 else None,
                                              head=np.zeros(3))

@@ -147,6 +147,8 @@ class SpineDeformer:
         self.a0 = rest @ self.ea
         self.b0 = rest @ self.eb
         self.theta0 = np.arctan2(seg @ self.eb, seg @ self.ea)  # (S-1,) segment angle from the axial direction
+        # in-plane segment lengths: what the inextensible reconstruction keeps (the out-of-plane part is untouched)
+        self.seg_len_plane = np.hypot(seg @ self.ea, seg @ self.eb)
         # last node on the model's domain (behind it: straight extension)
         self.i_span = int(np.searchsorted(self.xi, self.span * (1 + 1e-12), side="right") - 1)
         self.i_span = min(max(self.i_span, 1), len(self.xi) - 1)
@@ -163,6 +165,7 @@ class SpineDeformer:
         self._com_rest = np.array([self.mass @ self.a0, self.mass @ self.b0]) / self.mass.sum()
         self.time_samples = int(time_samples)
         self.recoil_residual = 0.0
+        self.slope_clipped = False
         self._theta_hat = None
         if self.recoil:
             self._prepare_recoil()
@@ -178,16 +181,21 @@ class SpineDeformer:
         S = len(self.xi)
         if self.inextensible:
             dy = np.diff(y, axis=1)
-            ratio = dy / self.seg_len[None, : self.i_span]
+            lp = self.seg_len_plane
+            ratio = dy / lp[None, : self.i_span]
             if np.any(np.abs(ratio) >= 1):
-                raise PdeanimError("the lateral slope of the wave reaches 1 (amplitude too large for its wavelength); "
-                                   "lower the tail amplitude or lengthen the wavelength")
+                if np.max(np.abs(self.theta0)) < 1e-6:
+                    raise PdeanimError("the lateral slope of the wave reaches 1 (amplitude too large for its "
+                                       "wavelength); lower the tail amplitude or lengthen the wavelength")
+                # a rest spine that bends in the plane (a fitted mesh): keep what length can be kept
+                self.slope_clipped = True
+                ratio = np.clip(ratio, -0.99, 0.99)
             beta = np.empty((nt, S - 1))
             beta[:, : self.i_span] = np.arcsin(ratio)
             beta[:, self.i_span:] = beta[:, self.i_span - 1: self.i_span]
             ang = self.theta0[None, :] + beta
-            da = self.seg_len * np.cos(ang)
-            db = self.seg_len * np.sin(ang)
+            da = lp * np.cos(ang)
+            db = lp * np.sin(ang)
             a = np.concatenate([np.full((nt, 1), self.a0[0]), self.a0[0] + np.cumsum(da, axis=1)], axis=1)
             b = np.concatenate([np.full((nt, 1), self.b0[0] + y[:, :1]), (self.b0[0] + y[:, :1]) + np.cumsum(db, axis=1)], axis=1)
             dtheta = beta

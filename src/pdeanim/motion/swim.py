@@ -514,7 +514,7 @@ class FishRig:
     options : SwimOptions
     """
 
-    def __init__(self, species: str, options: SwimOptions | None = None):
+    def __init__(self, species: str, options: SwimOptions | None = None, body=None, fins=None):
         from ..motion.spine import SpineDeformer
         from ..pde.mesh import grid_topology
         from ..pde.solver import PatchSolver
@@ -530,11 +530,16 @@ class FishRig:
         self.grid = (nu, nv)
         K = nv - 1
         self.K = K
-        self.body = fishshapes.fish_body(species, K=max(K, 16), children=False)
+        if body is None:
+            self.body = fishshapes.fish_body(species, K=max(K, 16), children=False)
+            self.fins = fishshapes.build_fins(species, self.body, K)
+            self.source = "built-in"
+        else:  # a body fitted to the user's mesh (fins, if any, are inside its sections)
+            self.body = body
+            self.fins = list(fins or [])
+            self.source = "fitted"
         self.rest_body = self.body.stacked_grid(self.grid)  # (R, nv-1, 3)
         self.s_rows = self.body.s_grid(self.grid)
-        self.fins = fishshapes.build_fins(species, self.body, K)
-        self.body_end = fishshapes.body_end(species)
 
         # rest midline: the PDE spine sampled finely (every body row is a node), extended straight to the tail tip
         fine = np.linspace(0.0, 1.0, 601)
@@ -543,21 +548,21 @@ class FishRig:
         spine = self.body.spine(s_nodes)
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(spine, axis=0), axis=1))])
         self.spine_length = float(arc[-1])
+        self.body_end = self.spine_length
         tangent = spine[-1] - spine[-2]
         tangent /= np.linalg.norm(tangent)
         step = self.spine_length / 600
-        n_ext = int(np.ceil((1.03 - self.spine_length) / step))
-        ext = spine[-1] + np.outer(step * np.arange(1, max(n_ext, 2) + 1), tangent)
+        n_ext = max(int(np.ceil((1.03 - self.spine_length) / step)), 2)
+        ext = spine[-1] + np.outer(step * np.arange(1, n_ext + 1), tangent)
         rest_mid = np.concatenate([spine, ext])
         self.row_nodes = np.searchsorted(s_nodes, self.s_rows)
 
-        # mass per unit length: the body's cross-section area (π w h from its profile)
-        w_prof, h_prof = fishshapes.profile(species)
-        xi_nodes = np.concatenate([arc, self.spine_length + step * np.arange(1, len(ext) + 1)])
-        area = np.pi * np.clip(w_prof(np.minimum(xi_nodes, self.body_end)), 0, None) * \
-            np.clip(h_prof(np.minimum(xi_nodes, self.body_end)), 0, None)
-        area[xi_nodes > self.body_end] = 0.0
-        weights = area + 1e-6
+        # mass per unit length: the area of the body's cross-sections (grid rows, shoelace in the X-Y plane)
+        x, y = self.rest_body[..., 0], self.rest_body[..., 1]
+        row_area = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))
+        xi_nodes = np.concatenate([arc, self.spine_length + step * np.arange(1, n_ext + 1)])
+        area = np.interp(xi_nodes, arc[self.row_nodes], row_area, right=0.0)
+        weights = area + 1e-6 * max(row_area.max(), 1e-12)
 
         spine_len_for_paper = self.spine_length
         model = make_model(species, opts.model, spine_length=spine_len_for_paper, **opts.overrides)
@@ -568,7 +573,11 @@ class FishRig:
         flags = opts.resolved()
         self.flags = flags
         self.plane = MODES[species]["plane"]
-        span = self.spine_length if opts.model == "paper" else 1.0
+        # the paper's u runs along the PDE spine; the travelling wave along the whole fish (to the tail tip,
+        # which is the end of the spine for a fitted body whose fins are inside its sections)
+        span = self.spine_length if opts.model == "paper" else max(1.0, self.spine_length)
+        #: arc length ξ of the tail tip (1 for the built-in fish: the caudal fin reaches z = -1)
+        self.tail_xi = max(1.0, self.spine_length)
         speed = 0.0
         if isinstance(self.model, TravellingModel):
             speed = self.model.speed
@@ -692,7 +701,7 @@ class FishRig:
 
     def spine_samples(self, state, n: int = 101) -> np.ndarray:
         """(nt, n, 3) the moved midline at n points from the snout to the tail tip."""
-        return self.deformer.spine(state, np.linspace(0.0, 1.0, n))
+        return self.deformer.spine(state, np.linspace(0.0, self.tail_xi, n))
 
     def lateral(self, state, xi) -> np.ndarray:
         """(nt, n) displacement of the midline at ``xi`` along the bending plane's lateral axis, model units."""
@@ -778,4 +787,62 @@ def swim_cycle(species: str, options: SwimOptions | None = None, metrics: bool =
         meta["metrics"] = cycle_metrics(rig, anim, state)
         meta["metrics"]["time_per_frame_s"] = elapsed / len(X)
     anim.rig = rig  # for callers that want the fins, the deformer or the rest grid
+    return anim
+
+
+def swim_mesh(mesh_path, species: str, options: SwimOptions | None = None, progress: bool = False,
+              method: str = "closest"):
+    """Swim the user's fish mesh: fit a PDE body to it, swim the body, carry the motion back.
+
+    The fit (:func:`pdeanim.extract.fit.fit_mesh`) gives a chain of curves in the
+    model frame (L = 1, snout at the origin, body along −Z); that body swims like
+    a built-in one with the species' motion (its fins, if any, are inside its
+    sections, so nothing is re-blended); the mesh is bound once at rest to the PDE
+    surface (:func:`pdeanim.transfer.bind`, closest point, axial weight for fish)
+    and every frame adds the surface's displacement at the bound points.
+
+    Returns
+    -------
+    Animation
+        The mesh's own vertices (file order, its units and axes) and faces, frame
+        k = mesh + displacement at t_k; ``metadata`` holds the parameters, the fit
+        report, the binding and the metrics (spine metrics of the PDE cycle, and
+        ``from_vertices`` read from the mesh frames).
+    """
+    from ..animation import Animation
+    from ..extract.fit import fit_mesh
+    from ..metrics.swim import cycle_metrics, frames_report
+    from ..transfer import FISH_AXIAL_WEIGHT, bind
+
+    import time
+
+    fit = fit_mesh(mesh_path, progress=progress)
+    rig = FishRig(species, options, body=fit.curve_set.body())
+    t0 = time.perf_counter()
+    X, state = rig.frames()
+    elapsed = time.perf_counter() - t0
+    pde = Animation(X, rig.faces, rig.plan.fps, rig.spine_samples(state), {}, name=f"{species}_swim_pde")
+    binding = bind(method, rig.rest_vertices(), rig.faces, fit.mesh.vertices, fit.alignment, FISH_AXIAL_WEIGHT)
+    frames = binding.apply(X)
+    spine = fit.alignment.to_mesh(pde.spine.reshape(-1, 3)).reshape(pde.spine.shape)
+    metrics = cycle_metrics(rig, pde, state)
+    metrics["time_per_frame_s"] = elapsed / len(X)
+    snout = fit.alignment.to_mesh(np.zeros((1, 3)))[0]
+    speed = rig.nominal_speed
+    metrics["from_vertices"] = frames_report(frames, rig.plan.fps, speed=speed if speed > 0 else None, head=snout)
+    for key in ("envelope", "envelope_xi"):
+        metrics["from_vertices"].pop(key, None)
+    d = binding.distance
+    meta = {"generator": "pdeanim swim --mesh", "source_mesh": str(mesh_path), "parameters": rig.parameters(),
+            "fit": fit.report, "alignment": fit.alignment.to_dict(),
+            "transfer": {"method": binding.method, "axial_weight": FISH_AXIAL_WEIGHT,
+                         "target_vertices": int(len(fit.mesh.vertices)),
+                         "bind_distance_model_units": {"mean": float(d.mean()), "max": float(d.max())}},
+            "metrics": metrics, "units": "mesh (the input's own units and axes)"}
+    if rig.plan.message:
+        meta["loop_note"] = rig.plan.message
+    anim = Animation(frames, np.asarray(fit.mesh.faces, dtype=np.int64), rig.plan.fps, spine, meta,
+                     name=f"{species}_swim")
+    anim.rig = rig
+    anim.fit = fit
     return anim
