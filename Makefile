@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 OUT ?= out
 
-.PHONY: demo test bench docs gallery clean node
+.PHONY: demo test bench docs gallery clean node blender-check
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -45,3 +45,22 @@ docs: $(DOCS_STAMP)
 
 clean:
 	rm -rf $(VENV) node_modules $(OUT) .pytest_cache
+
+gallery: $(STAMP)
+	$(PY) tools/make_gallery.py
+
+# Blender as a Python module (bpy 5.0.1: cp311 wheels only, pins numpy<2) in its own venv.
+PYTHON311 ?= python3.11
+BLENDER_VENV ?= .venv-blender
+BLENDER_PY := $(BLENDER_VENV)/bin/python
+BLENDER_STAMP := $(BLENDER_VENV)/.installed
+
+$(BLENDER_STAMP):
+	@command -v $(PYTHON311) >/dev/null 2>&1 || { echo "blender-check needs $(PYTHON311): bpy 5.0.1 has only Python 3.11 wheels"; exit 1; }
+	$(PYTHON311) -m venv $(BLENDER_VENV)
+	$(BLENDER_PY) -m pip install -q "bpy==5.0.1"
+	touch $@
+
+.PHONY: blender-check
+blender-check: $(TEST_STAMP) $(BLENDER_STAMP)
+	PDEANIM_BLENDER_PYTHON=$(abspath $(BLENDER_PY)) $(PY) -m pytest -q -rs tests/test_blender_check.py tests/test_io_blender.py

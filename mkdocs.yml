@@ -12,6 +12,8 @@ nav:
       - A surface from your own curves: tutorial-curves.md
   - The PDE method: pde.md
   - File formats: formats.md
+  - Gallery: gallery.md
+  - Blender check: blender.md
   - API reference: api.md
 plugins:
   - search
