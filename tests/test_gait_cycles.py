@@ -175,7 +175,7 @@ def test_parameters():
     assert c.params.cadence == pytest.approx(1.2 * 60 / 0.66)
     import json
 
-    meta = json.loads(json.dumps(c.metadata()))
+    meta = json.loads(json.dumps(c.metadata))
     assert meta["gait"] == "walk" and meta["params"]["step_length"] == pytest.approx(0.66)
     assert c.fk().shape == (10, c.skeleton.n_joints, 4, 4)
     c = gait_cycle("walk", 10, height=1.6)

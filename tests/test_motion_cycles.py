@@ -97,6 +97,7 @@ def test_cmu_clip_gives_a_closed_cycle_at_about_90_steps_per_min():
     sk = c.skeleton
     P = c.positions()
     v = c.metadata["residual_root_m"][2] / c.period
+    np.testing.assert_allclose(c.treadmill_velocity(), [0, 0, v], atol=1e-12)
     feet = [P[:, [sk.index(f"{s}_heel"), sk.index(f"{s}_toe_end")]] for s in "lr"]
     floor = np.percentile(np.concatenate(feet, 1)[..., 1], 2)
     con = [foot_contacts(f, c.fps, floor=floor, height_tol=0.03, speed_tol=0.5, ground_velocity=[0, 0, v], min_duration=0.15)[0]

@@ -168,6 +168,16 @@ class MocapCycle:
         e = self.evaluate(times)
         return self.skeleton.fk(e["rotations"], e["root_translation"])
 
+    def treadmill_velocity(self) -> np.ndarray:
+        """(3,) velocity to add to in-place positions to get the world frame (ground at rest).
+
+        In place: the mean horizontal root velocity that was removed; otherwise zero.
+        """
+        if not self.in_place:
+            return np.zeros(3)
+        d = np.asarray(self.metadata.get("residual_root_m", np.zeros(3)), dtype=float) * [1.0, 0.0, 1.0]
+        return d / self.period
+
     def seam_error(self) -> dict:
         """Mismatch of the raw splines between t = 0 and t = T: value and first derivative."""
         T = self.period

@@ -305,6 +305,7 @@ class GaitCycle:
         e = self.evaluate(times)
         return self.skeleton.fk(e["rotations"], e["root_translation"])
 
+    @property
     def metadata(self) -> dict:
         """JSON-friendly description: kind, parameters, period, frames, root motion."""
         return {"gait": self.kind, "params": params_dict(self.params), "period_s": self.period,
