@@ -13,6 +13,7 @@ nav:
   - The PDE method: pde.md
   - File formats: formats.md
   - Gallery: gallery.md
+  - Paper models vs defaults: models.md
   - Blender check: blender.md
   - API reference: api.md
 plugins:
