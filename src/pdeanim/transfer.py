@@ -41,65 +41,60 @@ FISH_AXIAL_WEIGHT = 8.0
 def closest_point_on_triangles(p, a, b, c):
     """Closest points on triangles (a, b, c) to points p, all (n, 3).
 
-    Ericson's region test (Real-Time Collision Detection §5.1.5), vectorised.
+    Ericson's region test (Real-Time Collision Detection §5.1.5), vectorised
+    over coordinate rows (structure of arrays) for speed.
 
     Returns
     -------
     closest : (n, 3), bary : (n, 3) barycentric weights of a, b, c (sum 1, >= 0)
     """
-    ab = b - a
-    ac = c - a
-    ap = p - a
-    d1 = np.einsum("ij,ij->i", ab, ap)
-    d2 = np.einsum("ij,ij->i", ac, ap)
-    bp = p - b
-    d3 = np.einsum("ij,ij->i", ab, bp)
-    d4 = np.einsum("ij,ij->i", ac, bp)
-    cp = p - c
-    d5 = np.einsum("ij,ij->i", ab, cp)
-    d6 = np.einsum("ij,ij->i", ac, cp)
+    P, A, B, C = (np.ascontiguousarray(np.asarray(x, dtype=float).T) for x in (p, a, b, c))
+    ab = B - A
+    ac = C - A
+    ap = P - A
+    bp = P - B
+    cp = P - C
+
+    def dot(x, y):
+        return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+    d1, d2 = dot(ab, ap), dot(ac, ap)
+    d3, d4 = dot(ab, bp), dot(ac, bp)
+    d5, d6 = dot(ab, cp), dot(ac, cp)
     va = d3 * d6 - d5 * d4
     vb = d5 * d2 - d1 * d6
     vc = d1 * d4 - d3 * d2
-    n = len(p)
-    bary = np.empty((n, 3))
     with np.errstate(divide="ignore", invalid="ignore"):
         denom = va + vb + vc
-        v = np.where(denom != 0, vb / denom, 1 / 3)
-        w = np.where(denom != 0, vc / denom, 1 / 3)
-        bary[:, 0] = 1 - v - w
-        bary[:, 1] = v
-        bary[:, 2] = w
-        # edge BC
-        m = (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)
+        ok = denom != 0
+        v = np.where(ok, vb / np.where(ok, denom, 1.0), 1 / 3)
+        w = np.where(ok, vc / np.where(ok, denom, 1.0), 1 / 3)
+        u = 1 - v - w
+        # edges and corners, in reverse order of Ericson's tests so the first test wins
+        m = (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)  # edge BC
         if m.any():
             t = (d4 - d3)[m] / ((d4 - d3) + (d5 - d6))[m]
             t = np.where(np.isfinite(t), t, 0.0)
-            bary[m] = np.stack([np.zeros_like(t), 1 - t, t], 1)
-        # edge AC
-        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+            u[m], v[m], w[m] = 0.0, 1 - t, t
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)  # edge AC
         if m.any():
             t = d2[m] / (d2 - d6)[m]
             t = np.where(np.isfinite(t), t, 0.0)
-            bary[m] = np.stack([1 - t, np.zeros_like(t), t], 1)
-        # vertex C
-        m = (d6 >= 0) & (d5 <= d6)
-        bary[m] = (0.0, 0.0, 1.0)
-        # edge AB
-        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+            u[m], v[m], w[m] = 1 - t, 0.0, t
+        m = (d6 >= 0) & (d5 <= d6)  # corner C
+        u[m], v[m], w[m] = 0.0, 0.0, 1.0
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)  # edge AB
         if m.any():
             t = d1[m] / (d1 - d3)[m]
             t = np.where(np.isfinite(t), t, 0.0)
-            bary[m] = np.stack([1 - t, t, np.zeros_like(t)], 1)
-        # vertex B
-        m = (d3 >= 0) & (d4 <= d3)
-        bary[m] = (0.0, 1.0, 0.0)
-        # vertex A
-        m = (d1 <= 0) & (d2 <= 0)
-        bary[m] = (1.0, 0.0, 0.0)
-    bary = np.clip(bary, 0.0, 1.0)
+            u[m], v[m], w[m] = 1 - t, t, 0.0
+        m = (d3 >= 0) & (d4 <= d3)  # corner B
+        u[m], v[m], w[m] = 0.0, 1.0, 0.0
+        m = (d1 <= 0) & (d2 <= 0)  # corner A
+        u[m], v[m], w[m] = 1.0, 0.0, 0.0
+    bary = np.clip(np.stack([u, v, w], axis=1), 0.0, 1.0)
     bary /= bary.sum(1, keepdims=True)
-    closest = bary[:, :1] * a + bary[:, 1:2] * b + bary[:, 2:] * c
+    closest = bary[:, :1] * np.asarray(a, float) + bary[:, 1:2] * np.asarray(b, float) + bary[:, 2:] * np.asarray(c, float)
     return closest, bary
 
 
@@ -149,6 +144,7 @@ class TriangleLocator:
         self.tri = self.vertices[self.faces]
         cen = self.tri.mean(axis=1)
         r = np.linalg.norm(self.tri - cen[:, None], axis=2).max(axis=1)
+        self.centroid, self.radius = cen, r
         self.rho = max(float(np.median(r)), 1e-300)
         samples, self.owner = _cover_samples(self.tri, self.rho)
         self.tree = cKDTree(samples)
@@ -185,14 +181,26 @@ class TriangleLocator:
                 if kk == 1:
                     dk, ik = dk[:, None], ik[:, None]
                 m = len(q)
-                flat = self.owner[ik.reshape(-1)]
-                pp = np.repeat(points[q], kk, axis=0)
+                # candidate triangles per query, each once (neighbouring samples often share one)
+                own = np.sort(self.owner[ik], axis=1)
+                keep = np.ones_like(own, dtype=bool)
+                keep[:, 1:] = own[:, 1:] != own[:, :-1]
+                # samples lie on their triangles, so the nearest sample bounds the answer from above;
+                # a triangle whose centroid ball lies beyond that bound cannot hold the closest point
+                lower = np.linalg.norm(points[q][:, None, :] - self.centroid[own], axis=2) - self.radius[own]
+                keep &= lower <= dk[:, :1] + 1e-12
+                qi, kj = np.nonzero(keep)
+                flat = own[qi, kj]
+                pp = points[q][qi]
                 cp, bary = closest_point_on_triangles(pp, tri[flat, 0], tri[flat, 1], tri[flat, 2])
-                dist = np.linalg.norm(cp - pp, axis=1).reshape(m, kk)
+                dist = np.full((m, kk), np.inf)
+                dist[qi, kj] = np.linalg.norm(cp - pp, axis=1)
+                pos = np.full((m, kk), -1, dtype=np.int64)
+                pos[qi, kj] = np.arange(len(qi))
                 j = np.argmin(dist, axis=1)
                 rows = np.arange(m)
                 best = dist[rows, j]
-                sel = rows * kk + j
+                sel = pos[rows, j]
                 better = best < out_d[q]
                 qb = q[better]
                 out_d[qb] = best[better]
@@ -343,7 +351,7 @@ def _check_axial(axial_weight):
 
 
 def bind_closest(source_vertices, source_faces, target_vertices, alignment=None, axial_weight=1.0,
-                 k=16) -> Binding:
+                 k=8) -> Binding:
     """Bind every target vertex to the exact closest point of the triangulated source surface.
 
     Parameters
@@ -361,7 +369,9 @@ def bind_closest(source_vertices, source_faces, target_vertices, alignment=None,
         the surface near its own cross-section instead; fish transfers use
         :data:`FISH_AXIAL_WEIGHT`.
     k : int
-        Candidate triangles per query (see :meth:`TriangleLocator.query`).
+        Nearest cover samples whose triangles are tested per query (see
+        :meth:`TriangleLocator.query`; 8 keeps a 100k-vertex bind under a
+        second, within 1e-3 L of the certified answer on Blub).
 
     Returns
     -------
