@@ -333,47 +333,76 @@ def test_controls_step_scrub_speed_and_play(shots):
     assert _shot(shots, "controls")["viewer"]["renders"] > 2
 
 
-def test_swim_output_plays(tmp_path):
-    """`pdeanim swim` output (the fish engineer's command), when it exists, loads and moves."""
-    import importlib.util
+def _glb_info(path):
+    """scenes[0].extras.pdeanim of a .glb, read with the stdlib."""
+    import struct
 
-    if importlib.util.find_spec("pdeanim.cli.swim") is None:
-        pytest.skip("pdeanim swim is not available yet (src/pdeanim/cli/swim.py)")
+    data = Path(path).read_bytes()
+    n = struct.unpack("<I", data[12:16])[0]
+    gltf = json.loads(data[20:20 + n])
+    return gltf["scenes"][gltf.get("scene", 0)]["extras"]["pdeanim"]
+
+
+CLI_RUNS = {"swim": ["swim", "--frames", "12", "--grid", "21x21"],
+            "walk": ["walk", "--frames", "16", "--grid", "11x41"]}
+
+
+@pytest.fixture(scope="module")
+def cli_shots(tmp_path_factory):
+    """The real commands' output: `pdeanim swim` and `pdeanim walk` (skipped until they exist)."""
+    import importlib.util
     import sys
 
-    out = tmp_path / "swim.glb"
-    r = subprocess.run([sys.executable, "-m", "pdeanim.cli", "swim", "-o", str(out)], capture_output=True,
-                       text=True, timeout=300, cwd=ROOT)
-    assert r.returncode == 0, r.stderr
     from pdeanim.viewer.server import ViewerServer
 
-    srv = ViewerServer([out])
+    missing = [c for c in CLI_RUNS if importlib.util.find_spec(f"pdeanim.cli.{c}") is None]
+    if missing:
+        pytest.skip(f"pdeanim {' / '.join(missing)} not available yet (src/pdeanim/cli/)")
+    tmp = tmp_path_factory.mktemp("viewer_cli")
+    files = []
+    for name, args in CLI_RUNS.items():
+        out = tmp / f"{name}.glb"
+        r = subprocess.run([sys.executable, "-m", "pdeanim.cli", *args, "-o", str(out), "--quiet"],
+                           capture_output=True, text=True, timeout=300, cwd=ROOT)
+        assert r.returncode == 0, f"pdeanim {name}: {r.stderr[-2000:]}"
+        files.append(out)
+    srv = ViewerServer(files)
     srv.start_background()
+    job, plan = [], {}
+    for i, (name, path) in enumerate(zip(CLI_RUNS, files)):
+        T = _glb_info(path)["period"]
+        for key, q in (("0", f"t=0"), ("half", f"t={T / 2}"), ("T", f"t={T}&loop=once")):
+            plan[f"{name}_{key}"] = len(job)
+            job.append({"url": f"{srv.url}?hud=0&files={i}&{q}", "out": str(tmp / f"{name}_{key}.png"),
+                        "width": W, "height": H})
+    plan["both"] = len(job)
+    job.append({"url": f"{srv.url}?t=0.3", "out": str(tmp / "both.png"), "width": 960, "height": 480})
+    (tmp / "job.json").write_text(json.dumps({"chromium": _chromium(), "timeout_ms": 120000, "shots": job}))
     try:
-        job = {"chromium": _chromium(), "timeout_ms": 120000, "shots": []}
-        for key, q in (("a", "t=0"), ("c", "t=T&loop=once")):
-            job["shots"].append({"url": srv.url + "?hud=0&" + q, "out": str(tmp_path / f"{key}.png"),
-                                 "width": W, "height": H})
-        # T comes from the file: ask the page first
-        probe = {"chromium": _chromium(), "timeout_ms": 120000,
-                 "shots": [{"url": srv.url + "?hud=0&t=0", "out": str(tmp_path / "a.png"), "width": W, "height": H}]}
-        (tmp_path / "probe.json").write_text(json.dumps(probe))
-        p = subprocess.run(["node", str(SHOT), str(tmp_path / "probe.json")], capture_output=True, text=True,
-                           timeout=300, cwd=ROOT)
-        assert p.returncode == 0, p.stderr + p.stdout[-2000:]
-        T = json.loads(p.stdout.strip().splitlines()[-1])["shots"][0]["viewer"]["views"][0]["period"]
-        job["shots"] = [{"url": srv.url + f"?hud=0&t={t}{extra}", "out": str(tmp_path / f"{key}.png"),
-                         "width": W, "height": H}
-                        for key, t, extra in (("half", T / 2, ""), ("T", T, "&loop=once"))]
-        (tmp_path / "job.json").write_text(json.dumps(job))
-        p = subprocess.run(["node", str(SHOT), str(tmp_path / "job.json")], capture_output=True, text=True,
-                           timeout=300, cwd=ROOT)
-        assert p.returncode == 0, p.stderr + p.stdout[-2000:]
+        proc = subprocess.run(["node", str(SHOT), str(tmp / "job.json")], capture_output=True, text=True,
+                              timeout=400, cwd=ROOT)
     finally:
         srv.stop()
-    from PIL import Image
+    assert proc.returncode in (0, 1), f"viewer_shot.mjs exit {proc.returncode}: {proc.stderr[-2000:]}"
+    return {"result": json.loads(proc.stdout.strip().splitlines()[-1]), "plan": plan, "tmp": tmp}
 
-    img = {k: np.asarray(Image.open(tmp_path / f"{k}.png").convert("RGB")).astype(int) for k in ("a", "half", "T")}
-    assert _ink(img["a"]) > 0.005
-    assert _changed(img["a"], img["half"]) > 0.002
-    assert _changed(img["a"], img["T"], tol=2) == 0.0
+
+@pytest.mark.parametrize("name", list(CLI_RUNS))
+def test_cli_output_plays_and_loops(cli_shots, name):
+    for key in ("0", "half", "T"):
+        s = _shot(cli_shots, f"{name}_{key}")
+        assert s.get("error") is None and s["viewer"]["ready"] is True and s["pageErrors"] == [], s
+    f0, half, at_T = (_image(cli_shots, f"{name}_{k}") for k in ("0", "half", "T"))
+    assert _ink(f0) > 0.005
+    assert _changed(f0, half) > 0.002
+    assert _changed(f0, at_T, tol=2) == 0.0
+    v = _shot(cli_shots, f"{name}_0")["viewer"]["views"][0]
+    assert v["seamError"] < 1e-5 * v["size"] and v["seamContinuity"] < 1.5, v
+    assert v["hasSpine"], v
+
+
+def test_cli_outputs_side_by_side(cli_shots):
+    s = _shot(cli_shots, "both")
+    assert s["viewer"]["ready"] and [v["name"] for v in s["viewer"]["views"]] == ["swim.glb", "walk.glb"]
+    img = _image(cli_shots, "both")
+    assert _ink(img[:, :480]) > 0.01 and _ink(img[:, 480:]) > 0.01

@@ -42,6 +42,8 @@ function numberParam(name, fallback) {
 const views = [];
 let renderer, canvas, proxy, controls;
 let refPeriod = 0, refFps = 24, samePeriods = true;
+let dirty = true; // redraw only when something changed (SwiftShader draws on the CPU)
+const redraw = () => { dirty = true; };
 
 // ----------------------------------------------------------------------------- time
 
@@ -80,6 +82,7 @@ function applyViewTime(view, t) {
 
 function applyTime(t) {
   state.time = t;
+  dirty = true;
   for (const view of views) applyViewTime(view, t);
   updateClock();
 }
@@ -219,6 +222,7 @@ function keyCount(clip) {
 async function loadView(entry, index) {
   const loader = new GLTFLoader();
   let gltf;
+  const started = performance.now();
   try {
     gltf = await loader.loadAsync(entry.url);
   } catch (err) {
@@ -280,7 +284,9 @@ async function loadView(entry, index) {
   }
   setLoopMode(view, state.loop === 'once');
   makeSpine(view, info);
+  const loaded = performance.now();
   const m = measure(view);
+  view.timing = { loadMs: loaded - started, measureMs: performance.now() - loaded };
   view.box = m.box;
   view.center = m.box.getCenter(new THREE.Vector3());
   view.radius = 0.5 * m.size;
@@ -410,6 +416,8 @@ function makeLabel(view) {
   div.innerHTML = `<h2>${escapeHtml(view.name)}</h2>` +
     rows.map(([text, bad]) => `<div class="${bad ? 'bad' : ''}">${escapeHtml(text)}</div>`).join('') +
     (metaText ? `<details><summary>metadata</summary><pre>${escapeHtml(metaText)}</pre></details>` : '');
+  const details = div.querySelector('details');
+  if (details) details.addEventListener('toggle', redraw); // the label's height changes the layout
   $('labels').appendChild(div);
   view.label = div;
 }
@@ -427,6 +435,7 @@ function updatePlayButton() {
 
 function setWireframe(on) {
   state.wireframe = !!on;
+  dirty = true;
   $('wire').checked = state.wireframe;
   for (const view of views) for (const mesh of view.meshes) {
     for (const mat of Array.isArray(mesh.material) ? mesh.material : [mesh.material]) mat.wireframe = state.wireframe;
@@ -435,6 +444,7 @@ function setWireframe(on) {
 
 function setSpine(on) {
   state.spine = !!on;
+  dirty = true;
   $('spine').checked = state.spine;
   for (const view of views) updateSpine(view, viewPhase(view, state.time));
 }
@@ -494,6 +504,7 @@ function wireHud() {
 // ----------------------------------------------------------------------------- main
 
 async function main() {
+  const pageStart = performance.now();
   if (params.get('hud') === '0') document.body.classList.add('nohud');
   state.loop = params.get('loop') === 'once' ? 'once' : 'repeat';
   state.fit = params.get('fit') === 'shared' ? 'shared' : 'own';
@@ -539,7 +550,8 @@ async function main() {
   controls.minDistance = 0.2;
   controls.maxDistance = 8;
   setView(params.get('view') || 'iso');
-  controls.addEventListener('change', () => { if (!state.playing) render(); });
+  controls.addEventListener('change', redraw);
+  window.addEventListener('resize', redraw);
 
   for (const view of views) makeLabel(view);
   wireHud();
@@ -557,7 +569,7 @@ async function main() {
     units: v.info && v.info.units ? v.info.units : null,
     forward: v.forward ? v.forward.toArray() : null, inPlace: !!v.offset,
     seamError: v.metrics.seamError ?? null, seamContinuity: v.metrics.seamContinuity ?? null,
-    size: v.metrics.size, center: v.center.toArray(), radius: v.radius,
+    size: v.metrics.size, center: v.center.toArray(), radius: v.radius, timing: v.timing,
   }));
   state.clips = views.reduce((n, v) => n + v.clips.length, 0);
   state.morphTargets = views.reduce((n, v) => n + v.morphTargets, 0);
@@ -565,10 +577,11 @@ async function main() {
   state.control = {
     play: () => play(true), pause: () => play(false), toggle: () => play(), step,
     setTime: (t) => { play(false); applyTime(Number(t)); render(); },
-    setSpeed, setWireframe, setSpine, setView, render,
+    setSpeed, setWireframe, setSpine, setView, render: () => { render(); dirty = false; },
   };
 
   render();
+  dirty = false;
   let last = performance.now();
   const tick = (now) => {
     const dt = Math.min(0.25, (now - last) / 1000);
@@ -578,10 +591,11 @@ async function main() {
       if (samePeriods) t = wrap(t);
       applyTime(t);
     }
-    render();
+    if (dirty) { dirty = false; render(); }
     requestAnimationFrame(tick);
   };
   requestAnimationFrame(tick);
+  state.readyMs = performance.now() - pageStart;
   state.ready = true;
   document.title = 'ready';
 }
