@@ -131,6 +131,7 @@ def build_cycle(args, skeleton):
         cyc = extract_cycle(motion, frames=frames or DEFAULT_FRAMES, in_place=args.in_place)
         return cyc, f"BVH {Path(args.bvh).name} cycle of {cyc.period:.3f} s"
     from ..motion.gait import PRESETS, gait_cycle
+    from ..motion.human_body import HangingArmsAdapter
 
     prm = PRESETS[args.gait]
     kw = {}
@@ -146,6 +147,7 @@ def build_cycle(args, skeleton):
     else:
         frames = args.frames or DEFAULT_FRAMES
     cyc = gait_cycle(args.gait, frames, skeleton=skeleton, in_place=args.in_place, **kw)
+    cyc = HangingArmsAdapter(cyc, skeleton)  # no-op for the mannequin; A-pose arms for MakeHuman
     return cyc, f"{args.gait} gait, {cyc.params.speed:.2f} m/s, {cyc.params.cadence:.0f} steps/min"
 
 
@@ -186,16 +188,45 @@ def transfer_to_mesh(anim, body, target_path, quiet=True):
     if verts[:, 1].max() - verts[:, 1].min() > 5.0:  # MakeHuman meshes are decimetres on disk
         verts = verts * 0.1
         units = "m (converted from dm)"
+    # on the floor like the body: a MakeHuman asset moves with its base mesh, anything else stands on y = 0
+    lift = body.metadata.get("floor_offset_m")
+    if lift is None or units == "m":
+        lift = -float(verts[:, 1].min())
+    verts = verts + [0.0, lift, 0.0]
     rest = body.rest_vertices()
     binding = bind_closest(rest, body.faces, verts)
     frames = binding.apply(anim.frames)
     meta = dict(anim.metadata)
     meta["transfer"] = {"target": str(target_path), "method": "closest", "target_units": units,
+                        "target_lift_m": lift,
                         "target_vertices": int(len(verts)),
                         "bind_distance_m": {"mean": float(binding.distance.mean()),
                                             "p95": float(np.percentile(binding.distance, 95)),
                                             "max": float(binding.distance.max())}}
     return Animation(frames, faces, anim.fps, anim.spine, meta, anim.name), binding, verts
+
+
+def write_skinned_companion(output, anim, body, cycle, binding, target_vertices, args):
+    """OUT.skinned.glb: TARGET with the skeleton as a glTF skin, when it is smaller than the morph file.
+
+    Weights: each target vertex takes the weights of the PDE surface points it is bound to
+    (which carry the curve-point weights of the body). Returns the paths written.
+    """
+    from ..extract.human import target_skin_weights
+    from ..io.gltf import write_skeleton_glb
+
+    out = Path(output)
+    path = out.with_name(out.stem + ".skinned.glb")
+    F, V = anim.frames.shape[:2]
+    # morph file ~ 24 bytes per vertex per frame; skin ~ 48 bytes per vertex + 32 per joint per frame
+    if 48 * V + 32 * body.skeleton.n_joints * F >= 24 * V * F:
+        return []
+    joints, weights = target_skin_weights(body, binding)
+    write_skeleton_glb(path, body.skeleton, target_vertices, anim.faces, joints, weights, cycle.rotations,
+                       cycle.root_translation, fps=cycle.fps, force=args.force, name=anim.name,
+                       metadata={"units": "m", "skin": "skeleton weights from the PDE binding",
+                                 "note": "linear-blend skin of TARGET; the .glb beside it holds the PDE transfer"})
+    return [path]
 
 
 def run(args) -> int:
@@ -241,6 +272,8 @@ def run(args) -> int:
     kind = output_kind(args.output)
     written += write_animation(args.output, out_anim, force=args.force,
                                extras=extras if kind in (".glb", ".gltf") else None)
+    if args.mesh and kind == ".glb":
+        written += write_skinned_companion(args.output, out_anim, body, cyc, binding, tverts, args)
     if args.filmstrip or args.preview:
         from ..render import filmstrip, render_animation
 

@@ -178,24 +178,14 @@ def proximity_weights(points, segments, bones, power=6.0, max_influences=4):
     return jj, ww
 
 
-def _matrix_to_dq(M):
-    """Dual quaternions (..., 8) = (real w x y z, dual w x y z) of rigid (..., 3, 4) transforms."""
-    from .skeleton import matrix_to_quat, quat_mul
-
-    qr = matrix_to_quat(M[..., :3, :3])
-    t = np.concatenate([np.zeros(M.shape[:-2] + (1,)), M[..., :3, 3]], axis=-1)
-    qd = 0.5 * quat_mul(t, qr)
-    return np.concatenate([qr, qd], axis=-1)
-
-
 def skin_points(rest_points, joints, weights, skin_matrices, method="lbs"):
-    """Skin points with per-joint rigid transforms.
+    """Skin points with per-joint rigid transforms (an adapter over :mod:`pdeanim.motion.skin`).
 
     Parameters
     ----------
     rest_points : (P, 3)
     joints, weights : (P, k)
-    skin_matrices : (F, J, 3, 4) or (F, J, 4, 4)
+    skin_matrices : (F, J, 4, 4)
         ``G_j(t) G_j(rest)^-1`` per frame and joint.
     method : 'lbs' (linear blend) or 'dqs' (dual quaternion, Kavan et al. 2007)
 
@@ -203,32 +193,14 @@ def skin_points(rest_points, joints, weights, skin_matrices, method="lbs"):
     -------
     (F, P, 3)
     """
-    M = np.asarray(skin_matrices, float)[..., :3, :]
-    p = np.asarray(rest_points, float)
-    F = M.shape[0]
-    if method == "lbs":
-        out = np.empty((F, len(p), 3))
-        for f in range(F):
-            B = np.einsum("pk,pkab->pab", weights, M[f][joints])  # (P, 3, 4)
-            out[f] = np.einsum("pab,pb->pa", B[..., :3], p) + B[..., 3]
-        return out
-    if method == "dqs":
-        from .skeleton import quat_conj, quat_mul, quat_to_matrix
+    from .skin import dual_quaternion_skinning, linear_blend_skinning
 
-        dq = _matrix_to_dq(M)  # (F, J, 8)
-        out = np.empty((F, len(p), 3))
-        for f in range(F):
-            q = dq[f][joints]  # (P, k, 8)
-            sign = np.sign(np.sum(q[:, :, :4] * q[:, :1, :4], axis=2))
-            sign[sign == 0] = 1.0
-            b = np.einsum("pk,pkc->pc", weights * sign, q)
-            n = np.linalg.norm(b[:, :4], axis=1, keepdims=True)
-            b = b / n
-            R = quat_to_matrix(b[:, :4])
-            t = 2.0 * quat_mul(b[:, 4:], quat_conj(b[:, :4]))[:, 1:]
-            out[f] = np.einsum("pab,pb->pa", R, p) + t
-        return out
-    raise PdeanimError(f"unknown skinning {method!r}; valid: {', '.join(SKINNING)}")
+    M = np.asarray(skin_matrices, float)
+    if method not in SKINNING:
+        raise PdeanimError(f"unknown skinning {method!r}; valid: {', '.join(SKINNING)}")
+    eye = np.broadcast_to(np.eye(4), M.shape[1:])
+    fn = linear_blend_skinning if method == "lbs" else dual_quaternion_skinning
+    return fn(rest_points, joints, weights, eye, M)
 
 
 # --------------------------------------------------------------------------- the body
@@ -674,3 +646,44 @@ def walk_animation(body: HumanBody, cycle, skinning="lbs", name="walk", progress
                                                                       cycle.root_translation)}
         meta["sole_vertices"] = {s: soles[s].tolist() for s in soles}
     return Animation(frames, body.faces.copy(), float(cycle.fps), spine, meta, name)
+
+
+class HangingArmsAdapter:
+    """A procedural gait re-expressed for a skeleton whose rest arms are not hanging down.
+
+    The built-in gaits rotate the arms relative to a rest pose with the arms
+    hanging straight down. For a rest A-pose (MakeHuman), with ``A`` the
+    rotation taking "down" onto the rest upper-arm direction, the upper arm's
+    local rotation becomes ``R A^-1`` and the forearm's and hand's ``A R A^-1``,
+    so the arm ends in the same world directions as on the built-in skeleton.
+    Everything else passes through. For hanging rest arms A = I (no change).
+    """
+
+    def __init__(self, cycle, skeleton):
+        from .skeleton import rotation_between
+
+        self._cycle = cycle
+        P = skeleton.rest_positions()
+        ix = skeleton.index
+        self._fix = []
+        for side in ("l", "r"):
+            d = P[ix(f"{side}_forearm")] - P[ix(f"{side}_upper_arm")]
+            A = rotation_between(np.array([0.0, -1.0, 0.0]), d)
+            self._fix.append((ix(f"{side}_upper_arm"), ix(f"{side}_forearm"), ix(f"{side}_hand"), A))
+        self.rotations = self._correct(cycle.rotations)
+
+    def _correct(self, R):
+        R = np.array(R, dtype=float)
+        for ju, jf, jh, A in self._fix:
+            R[:, ju] = R[:, ju] @ A.T
+            R[:, jf] = A @ R[:, jf] @ A.T
+            R[:, jh] = A @ R[:, jh] @ A.T
+        return R
+
+    def evaluate(self, times):
+        e = dict(self._cycle.evaluate(times))
+        e["rotations"] = self._correct(e["rotations"])
+        return e
+
+    def __getattr__(self, name):
+        return getattr(self._cycle, name)

@@ -197,11 +197,15 @@ def _project_up(solver, patch_curves, ring, u0=0.45, v0=0.0):
     h = 1e-6
     for _ in range(30):
         P = np.einsum("ick,ckd->id", solver.point_map(uv[:, 0], uv[:, 1]), patch_curves)
-        Pu = np.einsum("ick,ckd->id", solver.point_map(np.minimum(uv[:, 0] + h, 1), uv[:, 1]), patch_curves)
+        hu = np.where(uv[:, 0] + h > 1.0, -h, h)
+        Pu = np.einsum("ick,ckd->id", solver.point_map(uv[:, 0] + hu, uv[:, 1]), patch_curves)
         Pv = np.einsum("ick,ckd->id", solver.point_map(uv[:, 0], uv[:, 1] + h), patch_curves)
         r = (P - ring)[:, [0, 2]]
-        J = np.stack([(Pu - P)[:, [0, 2]] / h, (Pv - P)[:, [0, 2]] / h], axis=2)  # (K, 2, 2)
-        step = np.linalg.solve(J, r[..., None])[..., 0]
+        J = np.stack([(Pu - P)[:, [0, 2]] / hu[:, None], (Pv - P)[:, [0, 2]] / h], axis=2)  # (K, 2, 2)
+        # damped Gauss-Newton (Levenberg-Marquardt): safe where the patch degenerates
+        JtJ = np.einsum("kai,kaj->kij", J, J)
+        lam = 1e-9 + 1e-6 * np.trace(JtJ, axis1=1, axis2=2)[:, None, None] * np.eye(2)
+        step = np.linalg.solve(JtJ + lam, np.einsum("kai,ka->ki", J, r)[..., None])[..., 0]
         uv -= np.clip(step, -0.2, 0.2)
         uv[:, 0] = np.clip(uv[:, 0], 0.0, 1.0)
         if np.abs(r).max() < 1e-10:
