@@ -62,10 +62,10 @@ def main():
                     f"{len(body._rest_points)} curve points"))
     pts = body.skinned_curves(M, "lbs")[0]
     curves = body.frame_curves(pts)
-    rows.append(row("  stage: PDE regeneration", median_time(lambda: body._grids_from_curves(body.frame_curves(pts))),
+    rows.append(row("  stage: PDE regeneration", median_time(lambda: body._solve_flat(body.frame_curves(pts))),
                     0, "batched spectral solve + blends"))
-    grids = body._grids_from_curves(curves)
-    rows.append(row("  stage: mesh gather", median_time(lambda: body.topology.vertices(grids)), body.n_vertices))
+    X = body._solve_flat(curves)
+    rows.append(row("  stage: mesh gather", median_time(lambda: X.reshape(-1, 3)[body._flat_take]), body.n_vertices))
     extra = {}
     base = HUMAN / "base.obj"
     if base.exists():

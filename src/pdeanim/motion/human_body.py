@@ -320,6 +320,14 @@ class HumanBody:
         self.topology = grid_topology(grids)
         self.faces = self.topology.faces
         self.part_of_vertex = self.topology.part
+        # vertex -> index into the solver's flat output (B, nu, ncol, 3): one gather per frame
+        src = []
+        for i in range(len(self.parts)):
+            a, b = self._patch_start[i], self._patch_start[i + 1]
+            idx = [np.arange(nu * ncol).reshape(nu, ncol) + a * nu * ncol]
+            idx += [(np.arange(nu * ncol).reshape(nu, ncol) + k * nu * ncol)[1:] for k in range(a + 1, b)]
+            src.append(np.concatenate(idx).ravel())
+        self._flat_take = np.concatenate(src)[self.topology.take]
 
     def rest_curves(self) -> list:
         """Per-part rest curves (C, K, 3) with blend curves evaluated on the rest parents."""
@@ -336,12 +344,16 @@ class HumanBody:
             curves[i][0] = np.einsum("ick,ckd->id", self._blend_maps[i], pc)
         return curves
 
-    def _grids_from_curves(self, curves, stacked=True):
+    def _solve_flat(self, curves) -> np.ndarray:
+        """(B, nu, ncol, 3) contiguous surfaces of every patch of every part."""
         sets = []
         for c in curves:
             p = chain_patch_count(len(c), 4)
             sets.extend(c[3 * k:3 * k + 4] for k in range(p))
-        X = self.solver.solve_curves(np.stack(sets))  # (B, nu, ncol, 3)
+        return np.ascontiguousarray(self.solver.solve_curves(np.stack(sets)))
+
+    def _grids_from_curves(self, curves, stacked=True):
+        X = self._solve_flat(curves)  # (B, nu, ncol, 3)
         out = []
         for i in range(len(self.parts)):
             a, b = self._patch_start[i], self._patch_start[i + 1]
@@ -405,10 +417,11 @@ class HumanBody:
         t0 = time.perf_counter()
         for f in range(F):
             pts = self.skinned_curves(M[f:f + 1], skinning)[0]
-            grids = self._grids_from_curves(self.frame_curves(pts))
-            out[f] = self.topology.vertices(grids)
+            X = self._solve_flat(self.frame_curves(pts))
+            out[f] = X.reshape(-1, 3)[self._flat_take]
             if return_spine:
-                spine.append(grids[0].mean(axis=1))
+                p0 = self._patch_start[1]
+                spine.append(np.concatenate([X[0]] + [X[k][1:] for k in range(1, p0)]).mean(axis=1))
             if progress and (f % 10 == 9 or f == F - 1):
                 el = time.perf_counter() - t0
                 print(f"\r  PDE body frames {f + 1}/{F} ({el:.1f} s)", end="" if f < F - 1 else "\n",
