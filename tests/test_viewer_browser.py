@@ -125,6 +125,7 @@ def write_walk(path, F=32, fps=32.0):
 
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory):
+    from pdeanim.animation import Animation
     from pdeanim.io.gltf import write_morph_glb
     from pdeanim.viewer.server import ViewerServer
 
@@ -133,7 +134,11 @@ def shots(tmp_path_factory):
     files = [write_morph_glb(tmp / "fish.glb", fish), write_walk(tmp / "walk.glb"),
              write_morph_glb(tmp / "drift.glb", fish_animation(drift=0.6)),
              write_morph_glb(tmp / "fish.gltf", fish),  # JSON with the buffer as a data: URI
-             write_morph_glb(tmp / "forward.glb", fish_animation(drift=0.6, declare=True))]
+             write_morph_glb(tmp / "forward.glb", fish_animation(drift=0.6, declare=True)),
+             write_morph_glb(tmp / "static.glb", Animation(fish.frames[:1], fish.faces, 24.0, name="static"))]
+    broken = tmp / "broken.glb"  # right magic, then garbage: passes the server's check, fails in three.js
+    broken.write_bytes(b"glTF" + (2).to_bytes(4, "little") + (64).to_bytes(4, "little") + b"\x07" * 52)
+    files.append(broken)
     periods = [1.0, 1.0, 1.0, 1.0, 1.0]
     fps = [24.0, 32.0, 24.0, 24.0, 24.0]
     srv = ViewerServer(files)
@@ -158,6 +163,8 @@ def shots(tmp_path_factory):
     add("fish_wire", "files=0&t=0&wireframe=1")
     add("fish_nospine", "files=0&t=0&spine=0")
     add("fish_gltf", "files=3&t=0")
+    add("static", "files=5&t=0.5")
+    add("broken", "files=0,6&t=0", hud=True)
     add("fish_03", "files=0&t=0.3")
     add("forward_03", "files=4&t=0.3")
     add("forward_before_T", "files=4&t=0.98958333")
@@ -165,7 +172,7 @@ def shots(tmp_path_factory):
     add("side_by_side", "files=0,1&t=0.25", hud=True, width=960, height=480)
     add("side_own", "files=0,1&t=0.25", width=960, height=480)
     add("side_shared", "files=0,1&t=0.25&fit=shared", width=960, height=480)
-    add("all_hud", "t=0.4", hud=True, width=1200, height=520)
+    add("all_hud", "files=0,1,2,3,4&t=0.4", hud=True, width=1200, height=520)
     add("controls", "files=0,1&t=0", hud=True, width=960, height=480, actions=[
         {"click": "#fwd"}, {"click": "#fwd"}, {"state": "two_steps"},
         {"click": "#back"}, {"click": "#back"}, {"click": "#back"}, {"state": "wrapped_back"},
@@ -208,6 +215,8 @@ def _ink(img):
 
 def test_every_page_gets_ready_without_errors(shots):
     for key in shots["plan"]:
+        if key == "broken":
+            continue
         s = _shot(shots, key)
         assert s.get("error") is None, (key, s.get("error"), s["viewer"])
         assert s["title"] == "ready" and s["viewer"]["ready"] is True, key
@@ -277,7 +286,7 @@ def test_a_declared_forward_walk_is_shown_in_place(shots):
 
 def test_metrics_of_the_files(shots):
     views = _shot(shots, "all_hud")["viewer"]["views"]
-    assert [v["name"] for v in views] == ["fish.glb", "walk.glb", "drift.glb", "fish.gltf", "forward.glb"]
+    assert [v["name"] for v in views][:5] == ["fish.glb", "walk.glb", "drift.glb", "fish.gltf", "forward.glb"]
     fish, walk = views[0], views[1]
     assert (fish["frames"], fish["fps"], fish["period"], fish["vertices"]) == (24, 24, 1, 48 * 18)
     assert fish["hasSpine"] and fish["spinePoints"] == 16 and fish["units"] == "model"
@@ -285,6 +294,19 @@ def test_metrics_of_the_files(shots):
     assert not walk["hasSpine"] and walk["units"] == "m" and walk["morphTargets"] == 0
     # the walker's legs swing +-0.45 rad, so the cycle's box is wider in z than the rest pose's 0.16 m
     assert walk["size"] > 1.5
+
+
+def test_a_static_mesh_shows(shots):
+    s = _shot(shots, "static")
+    assert s["viewer"]["ready"] and s["viewer"]["views"][0]["frames"] == 1
+    assert s["viewer"]["views"][0]["seamError"] is None and s["viewer"]["clips"] == 0
+    assert _ink(_image(shots, "static")) > 0.01
+
+
+def test_a_broken_file_gives_a_readable_error(shots):
+    s = _shot(shots, "broken")
+    assert s["title"] == "error" and s["viewer"]["ready"] is False
+    assert s["viewer"]["error"].startswith("broken.glb: cannot load"), s["viewer"]["error"]
 
 
 def test_wireframe_and_spine_toggles_change_the_picture(shots):

@@ -347,16 +347,22 @@ function render() {
   // the metrics sit above the pictures, not on them (unless that would squash them);
   // one common height so that side-by-side pictures line up
   const hud = !document.body.classList.contains('nohud');
-  let top = 0;
-  views.forEach((view, i) => {
-    const r = rects[i], label = view.label;
-    if (!label || !hud) return;
-    label.style.left = (r.x + 8) + 'px';
-    label.style.top = (r.y + 6) + 'px';
-    label.style.maxWidth = Math.max(80, r.w - 16) + 'px';
-    top = Math.max(top, label.offsetHeight + 10);
-  });
-  if (rects.length && top > 0.4 * rects[0].h) top = 0;
+  const labelStrip = (compact) => {
+    let top = 0;
+    views.forEach((view, i) => {
+      const r = rects[i], label = view.label;
+      if (!label || !hud) return;
+      label.classList.toggle('compact', compact);
+      label.style.left = (r.x + 8) + 'px';
+      label.style.top = (r.y + 6) + 'px';
+      label.style.maxWidth = Math.max(80, r.w - 16) + 'px';
+      top = Math.max(top, label.offsetHeight + 10);
+    });
+    return top;
+  };
+  let top = labelStrip(false);
+  if (rects.length && top > 0.35 * rects[0].h) top = labelStrip(true);
+  if (rects.length && top > 0.35 * rects[0].h) top = 0;
   const aspects = rects.map((r) => r.w / Math.max(1, r.h - top));
   const fits = views.map((view, i) => fitDistance(view, aspects[i]));
   const shared = Math.max(...fits); // fit=shared: one scale for all, so sizes compare
@@ -386,36 +392,39 @@ function escapeHtml(text) {
   return String(text).replace(/[&<>"']/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;', "'": '&#39;' }[c]));
 }
 
+// The metrics above each picture. Rows marked `core` stay when space is short (class compact).
 function makeLabel(view) {
   const m = view.metrics;
   const units = view.info && view.info.units ? String(view.info.units) : 'model';
   const rows = [
-    [`${view.frames} frames @ ${fmt(view.fps)} fps, period ${fmt(view.period)} s`],
-    [`${view.vertices} vertices, ${view.triangles} triangles`],
-    [view.joints ? `${view.joints} joints, units: ${units}` : `${view.morphTargets} morph targets, units: ${units}`],
+    { text: `${view.frames} frames @ ${fmt(view.fps)} fps, period ${fmt(view.period)} s`, core: true },
+    { text: `${view.vertices} vertices, ${view.triangles} triangles` },
+    { text: view.joints ? `${view.joints} joints, units: ${units}` : `${view.morphTargets} morph targets, units: ${units}` },
   ];
   if (m.seamError !== undefined) {
     const rel = m.seamError / m.size;
-    rows.push([`seam error ${fmt(m.seamError)} (${fmt(100 * rel, 4)} % of size)`, rel > 1e-3]);
+    rows.push({ text: `seam error ${fmt(m.seamError)} (${fmt(100 * rel, 4)} % of size)`, bad: rel > 1e-3, core: rel > 1e-3 });
     if (m.seamContinuity !== undefined) {
-      rows.push([`seam continuity ${fmt(m.seamContinuity, 2)} (about 1 or less when seamless)`, m.seamContinuity > 3]);
+      const bad = m.seamContinuity > 3;
+      rows.push({ text: `seam continuity ${fmt(m.seamContinuity, 2)} (about 1 or less when seamless)`, bad, core: true });
     }
   } else {
-    rows.push(['no animation (static mesh)']);
+    rows.push({ text: 'no animation (static mesh)', core: true });
   }
-  if (!view.spine) rows.push(['no spine in the file']);
+  if (!view.spine) rows.push({ text: 'no spine in the file' });
   if (view.forward) {
     const d = `${fmt(view.forward.length())} ${units === 'model' ? 'units' : units}`;
-    rows.push([view.offset ? `walks ${d} per cycle: shown in place (inplace=0: as stored)`
-      : `walks ${d} per cycle; the closing key is frame 0, so it glides back at the seam`]);
+    rows.push({ text: view.offset ? `walks ${d} per cycle: shown in place (inplace=0: as stored)`
+      : `walks ${d} per cycle; the closing key is frame 0, so it glides back at the seam`, core: !view.offset });
   }
   const meta = view.info && view.info.metadata ? view.info.metadata : null;
   const metaText = meta ? JSON.stringify(meta, null, 1) : '';
   const div = document.createElement('div');
   div.className = 'label';
   div.innerHTML = `<h2>${escapeHtml(view.name)}</h2>` +
-    rows.map(([text, bad]) => `<div class="${bad ? 'bad' : ''}">${escapeHtml(text)}</div>`).join('') +
-    (metaText ? `<details><summary>metadata</summary><pre>${escapeHtml(metaText)}</pre></details>` : '');
+    rows.map((r) => `<div class="${r.bad ? 'bad' : ''} ${r.core ? '' : 'extra'}">${escapeHtml(r.text)}</div>`).join('') +
+    (metaText ? `<details class="extra"><summary>metadata</summary><pre>${escapeHtml(metaText)}</pre></details>` : '');
+  div.title = rows.map((r) => r.text).join('\n');
   const details = div.querySelector('details');
   if (details) details.addEventListener('toggle', redraw); // the label's height changes the layout
   $('labels').appendChild(div);
