@@ -52,15 +52,22 @@ def swimming_tube(n_frames=24, nu=51, nv=100):
 
 
 def time_frames(anim, draw, cam, repeats, **kw):
-    per_frame = []
+    """(median, min, max) over frames of the per-frame median wall time, and the median CPU time, in ms.
+
+    CPU time (this process only) is less disturbed than wall time when other jobs share the cores.
+    """
+    per_frame, cpu = [], []
     for k in range(anim.n_frames):
-        ts = []
+        ts, cs = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             draw(anim.frames[k], anim.faces, cam, **kw)
             ts.append(time.perf_counter() - t0)
+            cs.append(time.process_time() - c0)
         per_frame.append(statistics.median(ts))
-    return 1000 * statistics.median(per_frame), 1000 * min(per_frame), 1000 * max(per_frame)
+        cpu.append(statistics.median(cs))
+    return (1000 * statistics.median(per_frame), 1000 * min(per_frame), 1000 * max(per_frame),
+            1000 * statistics.median(cpu))
 
 
 def main(argv=None):
@@ -93,8 +100,9 @@ def main(argv=None):
                 return raster.render(v, f, c, polylines=[anim.spine[k]], **kw2)
         else:
             draw = raster.render
-        med, lo, hi = time_frames(anim, draw, cam, args.repeats, width=W, height=H, **kw)
-        rows.append({"case": f"numpy {label}", "ms_per_frame_median": med, "ms_min": lo, "ms_max": hi})
+        med, lo, hi, cpu = time_frames(anim, draw, cam, args.repeats, width=W, height=H, **kw)
+        rows.append({"case": f"numpy {label}", "ms_per_frame_median": med, "ms_min": lo, "ms_max": hi,
+                     "cpu_ms_median": cpu})
 
     # coverage of the frame, to compare with other renderers' numbers
     img = raster.render(anim.frames[0], anim.faces, animation_camera(anim, "three_quarter", W, H), W, H)
@@ -104,13 +112,13 @@ def main(argv=None):
         import pyvista  # noqa: F401
 
         cam = animation_camera(anim, "three_quarter", W, H)
-        med, lo, hi = time_frames(anim, raster.render_vtk, cam, max(1, args.repeats // 2), width=W, height=H)
+        med, lo, hi, cpu = time_frames(anim, raster.render_vtk, cam, max(1, args.repeats // 2), width=W, height=H)
         rows.append({"case": "vtk three_quarter, new pipeline per frame", "ms_per_frame_median": med, "ms_min": lo,
-                     "ms_max": hi})
+                     "ms_max": hi, "cpu_ms_median": cpu})
         with raster.VtkScene() as scene:
-            med, lo, hi = time_frames(anim, scene.render, cam, args.repeats, width=W, height=H)
+            med, lo, hi, cpu = time_frames(anim, scene.render, cam, args.repeats, width=W, height=H)
         rows.append({"case": "vtk three_quarter, one VtkScene", "ms_per_frame_median": med, "ms_min": lo,
-                     "ms_max": hi})
+                     "ms_max": hi, "cpu_ms_median": cpu})
     except ImportError:
         pass
 
@@ -123,19 +131,24 @@ def main(argv=None):
                 t0 = time.perf_counter()
                 write_video(os.path.join(d, f"x{r}{ext}"), imgs, fps=24)
                 ts.append(time.perf_counter() - t0)
+            # ffmpeg runs in its own process, so no CPU time of ours is reported for .mp4
             rows.append({"case": f"write {len(imgs)} frames {ext}", "ms_per_frame_median":
                          1000 * statistics.median(ts) / len(imgs), "ms_min": 1000 * min(ts) / len(imgs),
-                         "ms_max": 1000 * max(ts) / len(imgs)})
+                         "ms_max": 1000 * max(ts) / len(imgs), "cpu_ms_median": None})
 
     print(f"render benchmark: {len(anim.faces)} triangles, {anim.n_vertices} vertices, {W}x{H}, "
           f"{anim.n_frames} frames x {args.repeats} repeats, {coverage:.0%} of pixels covered")
-    print(f"{'case':<40} {'median ms/frame':>16} {'min':>8} {'max':>8}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"load average at the end {load:.1f} on {os.cpu_count()} cores (wall times grow with it; CPU times less)")
+    print(f"{'case':<42} {'median ms/frame':>16} {'min':>8} {'max':>8} {'CPU ms':>8}")
     for r in rows:
-        print(f"{r['case']:<40} {r['ms_per_frame_median']:>16.1f} {r['ms_min']:>8.1f} {r['ms_max']:>8.1f}")
+        cpu = "" if r["cpu_ms_median"] is None else f"{r['cpu_ms_median']:.1f}"
+        print(f"{r['case']:<42} {r['ms_per_frame_median']:>16.1f} {r['ms_min']:>8.1f} {r['ms_max']:>8.1f} {cpu:>8}")
     result = {
         "benchmark": "render",
         "triangles": int(len(anim.faces)), "vertices": int(anim.n_vertices), "width": W, "height": H,
         "frames": anim.n_frames, "repeats": args.repeats, "coverage": coverage, "rows": rows,
+        "load_average": load,
         "machine": {"python": sys.version.split()[0], "numpy": np.__version__, "platform": platform.platform(),
                     "cpus": os.cpu_count()},
     }
