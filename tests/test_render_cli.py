@@ -70,6 +70,13 @@ def test_render_png_is_a_filmstrip(npz, tmp_path):
         assert im.size[0] > 2 * im.size[1]
 
 
+def test_png_default_frames_follow_the_cycle_length(npz, tmp_path, capsys):
+    # 6 frames: the paper's phases 1/24, 6/24, ... of the cycle become frames 1, 2, 3, 5, 6 (6 = closing = 0)
+    out = tmp_path / "strip.png"
+    assert main(["render", str(npz), "-o", str(out), "--width", "60", "--height", "45"]) == 0
+    assert "frames 1, 2, 3, 5, 6 of 6" in capsys.readouterr().out
+
+
 def test_unknown_output_extension_lists_valid(npz, tmp_path, capsys):
     assert main(["render", str(npz), "-o", str(tmp_path / "p.avi")]) == 2
     err = capsys.readouterr().err

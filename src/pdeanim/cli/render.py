@@ -3,7 +3,8 @@
 IN is a pdeanim ``.npz`` (``pdeanim swim/walk ... -o x.npz``) or a ``.glb``
 (read with :func:`pdeanim.io.gltf.load_glb_animation`, dropping the closing key). ``.mp4`` and
 ``.gif`` hold the F stored frames and loop seamlessly; ``.png`` is a filmstrip
-of frames 1, 6, 12, 18, 24 (the paper's Figs. 13-15).
+of frames 1, 6, 12, 18, 24 of a 24-frame cycle (the paper's Figs. 13-15; the same
+phases for other frame counts).
 """
 
 from __future__ import annotations
@@ -47,8 +48,10 @@ def add_parser(sub, name, help_text):
     p.add_argument("--fps", type=float, default=None, help="playback rate (default: the animation's own)")
     p.add_argument("--supersample", type=positive_int, default=1,
                    help="anti-aliasing factor (2 = 4 samples per pixel; slower)")
-    p.add_argument("--frames", type=_frame_list, default=(1, 6, 12, 18, 24),
-                   help="filmstrip frame numbers for .png (default 1,6,12,18,24; frame F is the closing frame = 0)")
+    p.add_argument("--frames", type=_frame_list, default=None,
+                   help="filmstrip frame numbers for .png; frame k is the pose at t = kT/F, so frame F is the "
+                        "closing frame (= frame 0). Default: the paper's 1,6,12,18,24 for a 24-frame cycle, "
+                        "the same phases scaled to F frames otherwise (48 frames: 2,12,24,36,48)")
     p.add_argument("--no-spine", action="store_true", help="do not draw the spine in red")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     add_force(p)
@@ -114,10 +117,14 @@ def run(args) -> int:
     if out.suffix.lower() == ".png":
         from pdeanim.render.plots import filmstrip
 
-        filmstrip(anim, out, frames=args.frames, view=args.view, force=args.force, backend=args.backend,
+        frames = args.frames
+        if frames is None:  # the paper's frames of its 24-frame cycle, at the same phases of this one
+            frames = tuple(max(1, int(k * anim.n_frames / 24 + 0.5)) for k in (1, 6, 12, 18, 24))
+            frames = tuple(dict.fromkeys(frames))  # short cycles: no repeats
+        filmstrip(anim, out, frames=frames, view=args.view, force=args.force, backend=args.backend,
                   spine=not args.no_spine, width=min(args.width, 400), height=min(args.height, 300),
                   supersample=max(args.supersample, 2))
-        print(f"wrote {out} (filmstrip of frames {', '.join(map(str, args.frames))} of {anim.n_frames})")
+        print(f"wrote {out} (filmstrip of frames {', '.join(map(str, frames))} of {anim.n_frames})")
         return 0
     render_animation(anim, out, force=args.force, width=args.width, height=args.height, view=args.view,
                      backend=args.backend, spine=not args.no_spine, fps=args.fps, supersample=args.supersample,
