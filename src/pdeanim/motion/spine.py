@@ -386,6 +386,41 @@ class SpineDeformer:
                 view[..., j] = C[..., j] + col[0] * comps[0] + col[1] * comps[1] + col[2] * comps[2]
         return res.reshape((nt,) + binding.shape + (3,))
 
+    def apply_rows(self, binding: Binding, state: MidlineState, out, rows=None, extra_scale=None) -> None:
+        """Move a grid binding (R, K) row by row straight into ``out`` (nt, r, K, 3), a view allowed.
+
+        ``rows`` (r,) picks the grid rows to write (default all). The fast path for PDE
+        grids: one small rotation per row, applied to the row's offsets with a matmul.
+        """
+        if len(binding.shape) != 2:
+            raise PdeanimError("apply_rows needs a binding of a (rows, columns) grid")
+        R, ncol = binding.shape
+        C, kc, ks, k = self._at(binding, state, extra_scale)  # per distinct ξ
+        row_of = binding.inverse.reshape(R, ncol)[:, 0]
+        if rows is None:
+            rows = np.arange(R)
+        u = row_of[rows]
+        C, kc, ks, k = C[:, u], kc[:, u], ks[:, u], k[:, u]
+        loc = binding.local.reshape(R, ncol, 3)[rows]  # (r, K, 3)
+        nt = C.shape[0]
+        rot = np.empty((nt, len(rows), 2, 2))
+        rot[..., 0, 0] = kc
+        rot[..., 0, 1] = -ks
+        rot[..., 1, 0] = ks
+        rot[..., 1, 1] = kc
+        ab = np.matmul(rot, np.swapaxes(loc[..., :2], 1, 2)[None])  # (nt, r, 2, K)
+        comps = (ab[:, :, 0], ab[:, :, 1], k[..., None] * loc[None, :, :, 2])
+        for j in range(3):
+            col = self.basis[:, j]
+            i = int(np.argmax(np.abs(col)))
+            if np.count_nonzero(col) == 1:
+                if col[i] > 0:
+                    np.add(C[..., j, None], comps[i], out=out[..., j])
+                else:
+                    np.subtract(C[..., j, None], comps[i], out=out[..., j])
+            else:  # pragma: no cover - general planes
+                out[..., j] = C[..., j, None] + col[0] * comps[0] + col[1] * comps[1] + col[2] * comps[2]
+
     def spine(self, state: MidlineState, xi) -> np.ndarray:
         """Moved midline at positions ``xi`` (n,), (nt, n, 3), linear between nodes (exact at nodes)."""
         xi = np.asarray(xi, dtype=float)

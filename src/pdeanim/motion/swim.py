@@ -447,7 +447,7 @@ def plan_loop(frequencies, n_frames: int = 24, fps: float = 24.0, policy: str = 
 
 # --------------------------------------------------------------------------- the fish rig
 
-def _solve_batch(solver, curves, vu: bool = False) -> np.ndarray:
+def _solve_batch(solver, curves, vu: bool = False, chunk: int = 128) -> np.ndarray:
     """Solve many patches at once: curves (B, 4, K, 3) -> grids (B, nu, nv, 3).
 
     With ``vu`` the grids come back as (B, nv, nu, 3), the order the products leave
@@ -458,13 +458,32 @@ def _solve_batch(solver, curves, vu: bool = False) -> np.ndarray:
     """
     curves = np.asarray(curves, dtype=float)
     B = curves.shape[0]
+    if B > chunk:  # keep the spectral intermediates in cache: solve in chunks
+        parts = [_solve_batch(solver, curves[i:i + chunk], vu) for i in range(0, B, chunk)]
+        return np.concatenate(parts)
     T = getattr(solver, "_T", None)
     W = getattr(solver, "_W", None)
     if T is None or W is None or solver.order != 2:  # pragma: no cover - fall back on the public API
         return np.stack([solver.solve_curves(c) for c in curves])
+    K = curves.shape[2]
+    on_samples = getattr(solver, "v", None) is not None and len(solver.v) == K and \
+        np.allclose(solver.v, 2 * np.pi * np.arange(K) / K)
+    if on_samples:
+        # the grid's columns are the curves' own samples, so the synthesis is an inverse real FFT;
+        # the order-4 curve rule (X_u = 3 (P1 - P0), ...) is folded into the transfer functions
+        Tc = getattr(solver, "_pdeanim_swim_Tc", None)
+        if Tc is None:
+            rule = np.array([[1, 0, 0, 0], [-3, 3, 0, 0], [0, 0, 0, 1], [0, 0, -3, 3]], dtype=float)
+            Tc = (T @ rule).astype(complex)  # (nb, nu, 4 curves)
+            solver._pdeanim_swim_Tc = Tc
+        F = np.fft.rfft(curves, axis=2)  # (B, 4, nb, 3)
+        nb = F.shape[2]
+        Y = np.matmul(Tc, F.transpose(2, 1, 0, 3).reshape(nb, 4, B * 3))  # (nb, nu, B*3): one GEMM per bin
+        Xk = np.fft.irfft(Y.reshape(nb, Y.shape[1], B, 3), n=K, axis=0)  # (K, nu, B, 3)
+        return Xk.transpose(2, 0, 1, 3) if vu else Xk.transpose(2, 1, 0, 3)
     P0, P1, P2, P3 = curves[:, 0], curves[:, 1], curves[:, 2], curves[:, 3]
     cond = np.stack([P0, 3.0 * (P1 - P0), P3, 3.0 * (P3 - P2)], axis=1)  # (B, 4, K, 3), order-4 rule, s = 3
-    F = np.swapaxes(np.fft.rfft(cond, axis=2), 1, 2)  # (B, nb, 4, 3)
+    F = np.swapaxes(np.fft.rfft(cond, axis=2), 1, 2)  # (B, nb, 4, 3) complex
     S = np.concatenate([F.real, F.imag], axis=3)  # (B, nb, 4, 6)
     Y = np.matmul(T[None], S)  # (B, nb, nu, 6)
     nb, nu = Y.shape[1:3]
@@ -627,9 +646,7 @@ class FishRig:
         state = d.state(t)
         nt = len(state.t)
         X = np.empty((nt, len(self.part), 3))
-        body = d.apply(self.bind_body, state, extra_scale)  # (nt, R, K, 3)
-        sl, take = self._part_take[0]
-        X[:, sl] = body.reshape(nt, -1, 3)[:, take]
+        self._write_body(state, extra_scale, X)
         fin_grids = []
         if self.fins:
             nf = len(self.fins)
@@ -637,13 +654,83 @@ class FishRig:
             for i, (bb, bc) in enumerate(zip(self.bind_blend, self.bind_curves)):
                 curves[:, i, 0] = d.apply(bb, state, extra_scale)
                 curves[:, i, 1:] = d.apply(bc, state, extra_scale)
-            grids = _solve_batch(self.fin_solver, curves.reshape(-1, 4, self.K, 3), vu=True)
-            grids = grids.reshape(nt, nf, *grids.shape[1:])  # (nt, nf, nv, nu, 3)
+            grids = _solve_batch(self.fin_solver, curves.reshape(-1, 4, self.K, 3))
+            grids = grids.reshape(nt, nf, *grids.shape[1:])  # (nt, nf, nu, K, 3)
             for i in range(nf):
-                sl, take = self._part_take_vu[i + 1]
-                X[:, sl] = grids[:, i].reshape(nt, -1, 3)[:, take]
-            fin_grids = (grids.transpose(0, 1, 3, 2, 4), curves)
+                self._write_grid(i + 1, grids[:, i], X)
+            fin_grids = (grids, curves)
         return X, state, fin_grids
+
+    def _layout(self, part):
+        """How a part's grid maps to its vertices: (slice, first row collapsed, last row collapsed) or None."""
+        if not hasattr(self, "_layouts"):
+            self._layouts = {}
+        if part not in self._layouts:
+            sl, take = self._part_take[part]
+            nu, nv = self.topology.shapes[part]
+            first = take[0] == 0 and (len(take) < 2 or take[1] == nv)
+            start = 0 if first else 0
+            body = np.arange(nu * nv)
+            expect = []
+            r0 = 1 if first else 0
+            if first:
+                expect.append(np.array([0]))
+            last = (len(take) - (1 if first else 0)) % nv == 1
+            r1 = nu - 1 if last else nu
+            expect.append(body[r0 * nv:r1 * nv])
+            if last:
+                expect.append(np.array([(nu - 1) * nv]))
+            expect = np.concatenate(expect)
+            ok = len(expect) == len(take) and np.array_equal(expect, take)
+            self._layouts[part] = (sl, first, last, r0, r1) if ok else None
+            del start
+        return self._layouts[part]
+
+    def _write_grid(self, part, grid, X):
+        """Copy a part's grids (nt, nu, nv, 3) into the vertex array X (nt, V, 3)."""
+        lay = self._layout(part)
+        nt = grid.shape[0]
+        if lay is None:  # pragma: no cover - a grid layout the fast path does not know
+            sl, take = self._part_take[part]
+            X[:, sl] = grid.reshape(nt, -1, 3)[:, take]
+            return
+        sl, first, last, r0, r1 = lay
+        i = sl.start
+        if first:
+            X[:, i] = grid[:, 0, 0]
+            i += 1
+        n = (r1 - r0) * grid.shape[2]
+        X[:, i:i + n] = grid[:, r0:r1].reshape(nt, n, 3)
+        if last:
+            X[:, i + n] = grid[:, -1, 0]
+
+    def _write_body(self, state, extra_scale, X):
+        """The body's vertices moved around the spine, written straight into X."""
+        d = self.deformer
+        lay = self._layout(0)
+        nt = X.shape[0]
+        R, ncol = self.bind_body.shape
+        if lay is None:  # pragma: no cover
+            body = d.apply(self.bind_body, state, extra_scale)
+            self._write_grid(0, body, X)
+            return
+        sl, first, last, r0, r1 = lay
+        i = sl.start
+        n = (r1 - r0) * ncol
+        view = X[:, i + (1 if first else 0):i + (1 if first else 0) + n].reshape(nt, r1 - r0, ncol, 3)
+        d.apply_rows(self.bind_body, state, view, rows=np.arange(r0, r1), extra_scale=extra_scale)
+        ends = []
+        if first:
+            ends.append(0)
+        if last:
+            ends.append(R - 1)
+        if ends:
+            tmp = np.empty((nt, len(ends), ncol, 3))
+            d.apply_rows(self.bind_body, state, tmp, rows=np.array(ends), extra_scale=extra_scale)
+            if first:
+                X[:, i] = tmp[:, 0, 0]
+            if last:
+                X[:, i + (1 if first else 0) + n] = tmp[:, -1, 0]
 
     def frames(self, t=None):
         """Vertices (nt, V, 3) at times ``t`` (default: the loop's frame times), plus the midline state.
