@@ -668,12 +668,17 @@ def render(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_CO
     vis = np.flatnonzero(seen)
     slot = np.cumsum(seen) - 1
     table = _face_table(P, N, C, coef[vis], F[vis], sx, sy, iz, None if face_n is None else face_n[vis])
-    rgb, iz_pix = _shade(table[slot[t]], (pix % W) + 0.5, (pix // W) + 0.5, lights, ambient, specular, shininess)
     # 0..255 throughout; straight to uint8 when there is no supersampling to average
     dtype = np.uint8 if ss == 1 else np.float32
     img = np.empty((H * W, 3), dtype)
     img[:] = np.rint(bg * 255.0)
-    img[pix] = np.clip(np.rint(rgb * 255.0), 0, 255) if ss == 1 else rgb * 255.0
+    iz_pix = np.empty(len(pix), np.float32)
+    step = 1 << 17  # pixels shaded at a time: the gathered rows (164 bytes each) stay in cache
+    for i in range(0, len(pix), step):
+        p = pix[i:i + step]
+        rgb, iz_pix[i:i + step] = _shade(table[slot[t[i:i + step]]], (p % W) + 0.5, (p // W) + 0.5, lights,
+                                         ambient, specular, shininess)
+        img[p] = np.clip(np.rint(rgb * 255.0), 0, 255) if ss == 1 else rgb * 255.0
     img = img.reshape(H, W, 3)
     if (edges and len(F)) or any(ln.depth_test for ln in lines):
         iz_img = np.zeros(H * W)
