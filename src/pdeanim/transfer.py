@@ -36,6 +36,10 @@ METHODS = ("closest", "nearest")
 #: 2 -> 21, 4 -> 2, 8 -> 0 (blub_low: 0 for every weight).
 FISH_AXIAL_WEIGHT = 8.0
 
+#: Harmonic extension of the binding beyond (f0, f1) source edge lengths off the surface, for
+#: fish (see :func:`harmonic_far_rows`). Blub, tropical swim, axial weight 8: 28 flipped -> 0.
+FISH_FAR = (0.5, 1.5)
+
 
 # ---------------------------------------------------------------- closest point on triangles
 def closest_point_on_triangles(p, a, b, c):
@@ -273,11 +277,12 @@ class Binding:
         d = np.asarray(source_frame, dtype=float) - self.source_rest
         return self.alignment.vectors_to_mesh(self.matrix @ d)
 
-    def apply(self, source_frames, progress=False) -> np.ndarray:
+    def apply(self, source_frames, reference=None) -> np.ndarray:
         """Target frames (F, Vt, 3) from source frames (F, Vs, 3).
 
-        Frame f is ``target_rest + displacement(source_frames[f])``; where a
-        source frame equals the rest pose the target is returned exactly.
+        Frame f is ``target_rest + B (source_frames[f] − reference)`` in target
+        coordinates; ``reference`` defaults to the pose bound on. Where a
+        source frame equals the reference the target is returned exactly.
         """
         S = np.asarray(source_frames, dtype=float)
         if S.ndim == 2:
@@ -285,11 +290,14 @@ class Binding:
         if S.ndim != 3 or S.shape[1:] != self.source_rest.shape:
             raise PdeanimError(f"source frames must have shape (F, {len(self.source_rest)}, 3) like the "
                                f"surface the binding was made on, got {S.shape}")
+        ref = self.source_rest if reference is None else np.asarray(reference, dtype=float)
+        if ref.shape != self.source_rest.shape:
+            raise PdeanimError(f"reference pose must have shape {self.source_rest.shape}, got {ref.shape}")
         out = np.empty((len(S), len(self.target_rest), 3))
         lin = self.alignment.rotation.T / self.alignment.scale  # row-vector form of vectors_to_mesh
         B = self.matrix
         for f in range(len(S)):
-            d = S[f] - self.source_rest
+            d = S[f] - ref
             if not d.any():
                 out[f] = self.target_rest
                 continue
@@ -336,6 +344,11 @@ def bind_nearest(source_vertices, target_vertices, alignment=None, axial_weight=
                    {"axial_weight": w})
 
 
+def _median_edge(vertices, faces) -> float:
+    t = vertices[faces]
+    return float(np.median(np.linalg.norm(t - np.roll(t, 1, axis=1), axis=2)))
+
+
 def _axial(points, axial_weight):
     """Stretch (..., 3) points along Z (the model's body axis) by ``axial_weight``."""
     if axial_weight == 1.0:
@@ -350,8 +363,83 @@ def _check_axial(axial_weight):
     return w
 
 
+def _umbrella(vertices, faces):
+    """Row-normalised vertex adjacency (uniform Laplacian average) on a welded copy, expanded back.
+
+    Duplicated vertices (UV seams, unwelded parts) share their neighbours, so a
+    split mesh smooths as one surface.
+    """
+    from scipy.sparse import coo_matrix, diags
+
+    from .extract.load import weld
+
+    W = weld(vertices, faces)
+    f = W.faces
+    n = len(W.vertices)
+    r = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    c = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    A = coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
+    A.data[:] = 1.0
+    V = len(W.index)
+    copies = np.bincount(W.index, minlength=n).astype(float)
+    E = coo_matrix((np.ones(V), (np.arange(V), W.index)), shape=(V, n)).tocsr()  # file -> welded
+    Q = coo_matrix((1.0 / copies[W.index], (W.index, np.arange(V))), shape=(n, V)).tocsr()  # welded -> copies
+    Mf = (E @ A @ Q).tocsr()
+    deg = np.asarray(Mf.sum(axis=1)).ravel()
+    return diags(1.0 / np.maximum(deg, 1e-300)) @ Mf, deg > 0
+
+
+def harmonic_far_rows(B0, distance, target_vertices, target_faces, h, far=(0.5, 1.5), iterations=30,
+                      prune=1e-4):
+    """Extend the binding harmonically into vertices that stand off the source surface.
+
+    Vertices closer than ``far[0]·h`` keep their rows of ``B0``; farther ones
+    blend (smoothstep, full at ``far[1]·h``) into the average of their mesh
+    neighbours' rows, iterated (Jacobi sweeps on the free rows only), so a fin
+    the fit did not follow moves as a smooth blend of the body around its root
+    instead of jumping between the two sides of the surface it is closest to.
+
+    Returns
+    -------
+    (B (Vt, Vs) CSR, number of free vertices)
+    """
+    from scipy.sparse import diags
+
+    t = np.clip((np.asarray(distance) - far[0] * h) / max((far[1] - far[0]) * h, 1e-300), 0.0, 1.0)
+    alpha = t * t * (3 - 2 * t)
+    M, has_nbr = _umbrella(target_vertices, target_faces)
+    alpha[~has_nbr] = 0.0
+    free = np.flatnonzero(alpha > 0)
+    if len(free) == 0:
+        return B0, 0
+    fixed_mask = np.ones(len(alpha), bool)
+    fixed_mask[free] = False
+    Mfree = M[free]
+    Mff = Mfree[:, free]
+    C = Mfree[:, np.flatnonzero(fixed_mask)] @ B0[np.flatnonzero(fixed_mask)]
+    a = alpha[free]
+    A = diags(1 - a) @ B0[free] + diags(a) @ C
+    Da = diags(a) @ Mff
+    Bf = B0[free]
+    for _ in range(int(iterations)):
+        Bf = (A + Da @ Bf).tocsr()
+        if prune:
+            Bf.data[Bf.data < prune] = 0.0
+            Bf.eliminate_zeros()
+        rs = np.asarray(Bf.sum(axis=1)).ravel()
+        Bf = diags(1.0 / np.maximum(rs, 1e-300)) @ Bf
+    # assemble: fixed rows from B0, free rows from Bf
+    from scipy.sparse import vstack
+
+    P = np.empty(len(alpha), dtype=np.int64)
+    order = np.concatenate([np.flatnonzero(fixed_mask), free])
+    P[order] = np.arange(len(alpha))
+    stacked = vstack([B0[np.flatnonzero(fixed_mask)], Bf]).tocsr()
+    return stacked[P], len(free)
+
+
 def bind_closest(source_vertices, source_faces, target_vertices, alignment=None, axial_weight=1.0,
-                 k=8) -> Binding:
+                 k=8, target_faces=None, far=None) -> Binding:
     """Bind every target vertex to the exact closest point of the triangulated source surface.
 
     Parameters
@@ -372,6 +460,12 @@ def bind_closest(source_vertices, source_faces, target_vertices, alignment=None,
         Nearest cover samples whose triangles are tested per query (see
         :meth:`TriangleLocator.query`; 8 keeps a 100k-vertex bind under a
         second, within 1e-3 L of the certified answer on Blub).
+    target_faces : (nFt, 3), optional, and far : (f0, f1), optional
+        With both, vertices farther than f0·h from the surface (h: the
+        source's median edge) are bound by :func:`harmonic_far_rows` instead
+        (smoothly from f0·h to f1·h): a harmonic blend of their neighbours'
+        bindings. Fish transfers use :data:`FISH_FAR`. Default: off, every
+        vertex keeps its exact closest point.
 
     Returns
     -------
@@ -390,13 +484,24 @@ def bind_closest(source_vertices, source_faces, target_vertices, alignment=None,
     idx = faces[fi]
     bound = np.einsum("nk,nkd->nd", bary, src[idx])
     d = np.linalg.norm(bound - tq, axis=1)
-    return Binding("closest", idx, bary, tgt, src, al, d, {"axial_weight": w})
+    b = Binding("closest", idx, bary, tgt, src, al, d, {"axial_weight": w, "far_vertices": 0})
+    if far is not None and target_faces is not None:
+        tf = np.asarray(target_faces, dtype=np.int64)
+        if tf.ndim != 2 or tf.shape[1] != 3 or (len(tf) and (tf.min() < 0 or tf.max() >= len(tgt))):
+            raise PdeanimError(f"target faces must be (nF, 3) indices into the {len(tgt)} target vertices")
+        h = _median_edge(src, faces)
+        M, n_free = harmonic_far_rows(b.matrix, d, tq, tf, h, far)
+        b._matrix = M
+        b.info.update({"far_vertices": int(n_free), "far": list(far), "edge": h})
+    return b
 
 
-def bind(method, source_vertices, source_faces, target_vertices, alignment=None, axial_weight=1.0) -> Binding:
-    """:func:`bind_closest` or :func:`bind_nearest` by name."""
+def bind(method, source_vertices, source_faces, target_vertices, alignment=None, axial_weight=1.0,
+         target_faces=None, far=None) -> Binding:
+    """:func:`bind_closest` or :func:`bind_nearest` by name (``far`` applies to 'closest' only)."""
     if method == "closest":
-        return bind_closest(source_vertices, source_faces, target_vertices, alignment, axial_weight)
+        return bind_closest(source_vertices, source_faces, target_vertices, alignment, axial_weight,
+                            target_faces=target_faces, far=far)
     if method == "nearest":
         return bind_nearest(source_vertices, target_vertices, alignment, axial_weight)
     raise PdeanimError(f"unknown transfer method {method!r}; valid methods: {', '.join(METHODS)}")
@@ -450,7 +555,7 @@ def auto_alignment(source_vertices, source_faces, target_vertices, target_faces,
 
 
 def transfer_animation(animation, target_vertices, target_faces, method="closest", alignment=None,
-                       axial_weight=1.0, binding=None, name=None):
+                       axial_weight=1.0, far=None, rest=None, relative_to="frame0", binding=None, name=None):
     """Carry ``animation`` (a PDE surface moving) onto a target mesh.
 
     Parameters
@@ -466,6 +571,22 @@ def transfer_animation(animation, target_vertices, target_faces, method="closest
     axial_weight : float
         Weight of distances along the animation's Z axis when binding (1 =
         Euclidean; :data:`FISH_AXIAL_WEIGHT` for fish in the model frame).
+    far : (f0, f1), optional
+        Harmonic binding of vertices standing off the surface (closest only;
+        :data:`FISH_FAR` for fish; default off).
+    rest : (Vs, 3), optional
+        The source's rest (bind) pose when frame 0 is not it (a swimming
+        cycle's frame 0 is already bent): the binding is made on ``rest``,
+        which matches the straight target, while displacements are still
+        taken from frame 0 so that frame 0 of the result is the target exactly.
+        Default: frame 0.
+    relative_to : 'frame0' or 'rest'
+        Which source pose the target mesh stands for. 'frame0' (default):
+        displacements from frame 0, so frame 0 of the result is the target
+        bit for bit. 'rest': displacements from ``rest``, the physically
+        faithful choice when frame 0 is not the rest pose (the target then
+        moves exactly as the source moves away from its rest shape, and frame
+        0 is the target plus the source's frame-0 offset).
     binding : Binding, optional
         Reuse a binding made earlier (then method/alignment are ignored).
 
@@ -485,8 +606,15 @@ def transfer_animation(animation, target_vertices, target_faces, method="closest
             if alignment != "auto":
                 raise PdeanimError(f"unknown alignment {alignment!r}; use 'auto', None or an Alignment")
             alignment = auto_alignment(animation.frames[0], animation.faces, tv, tf)
-        binding = bind(method, animation.frames[0], animation.faces, tv, alignment, axial_weight)
-    frames = binding.apply(animation.frames)
+        bind_pose = animation.frames[0] if rest is None else np.asarray(rest, dtype=float)
+        if bind_pose.shape != animation.frames[0].shape:
+            raise PdeanimError(f"rest pose must have shape {animation.frames[0].shape}, got {bind_pose.shape}")
+        binding = bind(method, bind_pose, animation.faces, tv, alignment, axial_weight,
+                       target_faces=tf, far=far)
+    if relative_to not in ("frame0", "rest"):
+        raise PdeanimError(f"relative_to={relative_to!r} is unknown; valid values: frame0, rest")
+    frames = binding.apply(animation.frames,
+                           reference=animation.frames[0] if relative_to == "frame0" else binding.source_rest)
     spine = None
     if animation.spine is not None:
         spine = binding.alignment.to_mesh(animation.spine) if binding.alignment.info.get("axis_source") != "identity" \
@@ -499,12 +627,15 @@ def transfer_animation(animation, target_vertices, target_faces, method="closest
         "target_vertices": int(len(tv)),
         "bind_distance_source_units": {"mean": float(d.mean()), "max": float(d.max())},
         "axial_weight": binding.info.get("axial_weight", 1.0),
+        "relative_to": relative_to,
+        "far_vertices": binding.info.get("far_vertices", 0),
         "alignment": binding.alignment.to_dict(),
     }
     return Animation(frames, tf.copy(), animation.fps, spine, meta, name or animation.name)
 
 
-def transfer_to_fit(animation, fit, method="closest", axial_weight=FISH_AXIAL_WEIGHT, name=None):
+def transfer_to_fit(animation, fit, method="closest", axial_weight=FISH_AXIAL_WEIGHT, far=FISH_FAR, rest=None,
+                    relative_to="frame0", name=None):
     """Carry an animation of a fitted PDE body back onto the mesh it was fitted to.
 
     Parameters
@@ -516,6 +647,11 @@ def transfer_to_fit(animation, fit, method="closest", axial_weight=FISH_AXIAL_WE
     method : 'closest' or 'nearest'
     axial_weight : float
         See :func:`bind_closest` (default :data:`FISH_AXIAL_WEIGHT`).
+    far : (f0, f1) or None
+        See :func:`bind_closest` (default :data:`FISH_FAR`).
+    rest : (Vs, 3), optional
+        The straight rest pose of the PDE surface when frame 0 is bent (see
+        :func:`transfer_animation`).
 
     Returns
     -------
@@ -523,4 +659,5 @@ def transfer_to_fit(animation, fit, method="closest", axial_weight=FISH_AXIAL_WE
     vertices in file order, its faces, frame 0 equal to the mesh.
     """
     return transfer_animation(animation, fit.mesh.vertices, fit.mesh.faces, method=method,
-                              alignment=fit.alignment, axial_weight=axial_weight, name=name)
+                              alignment=fit.alignment, axial_weight=axial_weight, far=far, rest=rest,
+                              relative_to=relative_to, name=name)

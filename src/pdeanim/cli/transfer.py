@@ -30,6 +30,10 @@ def add_parser(sub, name, help_text):
     p.add_argument("--axial-weight", type=float, default=None,
                    help="weight of distances along the body axis when binding (default: 8 when the target is "
                         "aligned into a fish's model frame, 1 when the meshes share coordinates)")
+    p.add_argument("--relative-to", default="frame0",
+                   help="frame0 (default: the target stands for frame 0, so frame 0 of the output is the target "
+                        "exactly) or rest (the target stands for the source's rest pose stored in the .npz by "
+                        "pdeanim swim, e.g. a straight fish whose cycle starts bent)")
     p.add_argument("--flip", action="store_true", help="with principal-axes alignment, take the target's other end "
                                                        "as the head")
     p.add_argument("--quality", metavar="QUALITY.json", default=None,
@@ -65,7 +69,7 @@ def run(args) -> int:
     from ..extract.load import load_mesh
     from ..extract.sections import Alignment
     from ..io.npz import load_animation
-    from ..transfer import FISH_AXIAL_WEIGHT, METHODS, auto_alignment, transfer_animation
+    from ..transfer import FISH_AXIAL_WEIGHT, FISH_FAR, METHODS, auto_alignment, transfer_animation
 
     if args.method not in METHODS:
         raise PdeanimError(f"--method {args.method!r} is unknown; valid methods: {', '.join(METHODS)}")
@@ -75,7 +79,15 @@ def run(args) -> int:
     check_writable(args.output, args.force)
     if args.quality:
         check_writable(args.quality, args.force)
-    anim = load_animation(args.animation)
+    if args.relative_to not in ("frame0", "rest"):
+        raise PdeanimError(f"--relative-to {args.relative_to!r} is unknown; valid values: frame0, rest")
+    anim, extra = load_animation(args.animation, with_extra=True)
+    rest = extra.get("rest_vertices")
+    if rest is not None and np.shape(rest) != anim.frames[0].shape:
+        rest = None
+    if args.relative_to == "rest" and rest is None:
+        raise PdeanimError(f"{args.animation}: --relative-to rest needs the rest pose ('rest_vertices', written by "
+                           "pdeanim swim -o FILE.npz); this file has none, so use --relative-to frame0")
     mesh = load_mesh(args.target)
     if args.align == "none":
         al = Alignment.identity()
@@ -92,14 +104,17 @@ def run(args) -> int:
     w = args.axial_weight if args.axial_weight is not None else (1.0 if identity else FISH_AXIAL_WEIGHT)
     if not (np.isfinite(w) and w > 0):
         raise PdeanimError(f"--axial-weight must be a positive number, got {w}")
-    res = transfer_animation(anim, mesh.vertices, mesh.faces, method=args.method, alignment=al, axial_weight=w)
+    fish = not identity
+    res = transfer_animation(anim, mesh.vertices, mesh.faces, method=args.method, alignment=al, axial_weight=w,
+                             far=FISH_FAR if fish else None, rest=rest, relative_to=args.relative_to)
     out_writer(args.output, res, args.force)
+    what = "frame 0" if args.relative_to == "frame0" else "rest pose"
     print(f"{args.output}: {res.n_frames} frames of {res.n_vertices} vertices ({args.method}), "
-          f"frame 0 = {args.target}")
+          f"{what} = {args.target}")
     if args.quality:
         from ..metrics.transfer import transfer_quality
 
-        q = transfer_quality(res.frames, res.faces)
+        q = transfer_quality(res.frames, res.faces, rest=mesh.vertices)
         with atomic_output(args.quality, args.force, "w") as f:
             json.dump(q, f, indent=1)
         s = q["summary"]

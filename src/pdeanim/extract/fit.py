@@ -339,6 +339,7 @@ def fit_mesh(mesh_or_path, sections=None, K=DEFAULT_K, axis=None, up=None, flip=
         "alignment": align.to_dict(),
         "head": align.info["head_end"],
         "length_mesh_units": float(L),
+        "length": float(L),
         "stations": st.tolist(),
         "filled_sections": missing,
         "options": opts,
