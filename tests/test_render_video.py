@@ -122,6 +122,8 @@ def test_bad_inputs_leave_no_file(tmp_path):
         write_video(tmp_path / "x.avi", frames(2))
     with pytest.raises(PdeanimError, match="no frames"):
         write_video(tmp_path / "e.mp4", iter([]))
+    with pytest.raises(PdeanimError, match="no frames"):
+        write_video(tmp_path / "e.png", [])
     with pytest.raises(PdeanimError, match=r"frame 1: size"):
         write_video(tmp_path / "m.mp4", [frames(1)[0], frames(1, 32, 32)[0]])
     with pytest.raises(PdeanimError, match=r"frame 1: size"):

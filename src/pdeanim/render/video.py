@@ -127,9 +127,11 @@ def _write_png(tmp, it, path, progress):
     from PIL import Image
 
     images = [_as_uint8(f, k) for k, f in zip(range(2), it)]
-    if len(images) != 1:
-        raise PdeanimError(f"{path}: a .png holds one image, got {len(images) if images else 0}+; "
-                           "write .mp4 or .gif for an animation, or use filmstrip() for a strip of frames")
+    if not images:
+        return 0
+    if len(images) > 1:
+        raise PdeanimError(f"{path}: a .png holds one image, got several frames; write .mp4 or .gif for an "
+                           "animation, or use pdeanim.render.filmstrip() for a strip of frames")
     Image.fromarray(images[0]).save(tmp, format="PNG")
     if progress:
         progress.update()
