@@ -173,3 +173,28 @@ def test_body_errors(body):
         mannequin(height=7.0)
     with pytest.raises(PdeanimError, match="no foot part"):
         body.sole_vertices("x")
+
+
+def test_mocap_feet_planted(body):
+    from pathlib import Path
+
+    bvh = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "human" / "cmu_12_03.bvh"
+    if not bvh.exists():
+        pytest.skip(f"test data {bvh} is absent")
+    from pdeanim.motion.bvh import load_bvh, retarget
+    from pdeanim.motion.cycles import extract_cycle
+    from pdeanim.motion.human_body import PlantedCycle
+
+    cyc = extract_cycle(retarget(load_bvh(bvh), skeleton=body.skeleton), frames=32, in_place=True)
+    raw = walk_animation(body, cyc, ground=True).metadata["metrics"]["vertices"]
+    planted = PlantedCycle(cyc, body)
+    m = walk_animation(body, planted, ground=True).metadata["metrics"]
+    v = m["vertices"]
+    # measured on CMU 12_03 (32 frames): raw mocap never gets within 5 mm of the floor on this body
+    # and slides ~10 cm per step; planted, the soles touch and slide a few centimetres at most
+    assert raw["stance_l"] < 0.2 and raw["stance_r"] < 0.2
+    assert v["stance_l"] > 0.3 and v["stance_r"] > 0.3
+    assert v["penetration_m"] <= 0.002
+    assert v["slide_per_step_m_max"] < 0.06
+    assert max(m["closure"].values()) <= 1e-9  # still seamless (in place)
+    assert abs(planted.metadata["foot_plant"]["body_drop_m"]) < 0.05

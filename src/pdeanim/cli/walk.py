@@ -111,7 +111,7 @@ def build_body(spec, grid_shape=DEFAULT_GRID, quiet=True):
     return body, report
 
 
-def build_cycle(args, skeleton):
+def build_cycle(args, skeleton, body=None):
     """The motion: a GaitCycle or a mocap cycle on ``skeleton``. Returns (cycle, description)."""
     from ..errors import PdeanimError
 
@@ -129,6 +129,10 @@ def build_cycle(args, skeleton):
             probe = extract_cycle(motion, frames=8, in_place=args.in_place)
             frames = max(8, int(round(args.fps * probe.period)))
         cyc = extract_cycle(motion, frames=frames or DEFAULT_FRAMES, in_place=args.in_place)
+        if body is not None:
+            from ..motion.human_body import PlantedCycle
+
+            cyc = PlantedCycle(cyc, body)  # feet planted on this body's soles: no slide, no float
         return cyc, f"BVH {Path(args.bvh).name} cycle of {cyc.period:.3f} s"
     from ..motion.gait import PRESETS, gait_cycle
     from ..motion.human_body import HangingArmsAdapter
@@ -248,14 +252,14 @@ def run(args) -> int:
     if fit is not None:
         _say(args, f"PDE body from {args.body}: fit mean {fit['mean_rel']:.4f}, p95 {fit['p95_rel']:.4f}, "
                    f"max {fit['max_rel']:.4f} of the height")
-    cyc, what = build_cycle(args, body.skeleton)
+    cyc, what = build_cycle(args, body.skeleton, body)
     _say(args, f"{what}; {cyc.frames} frames at {cyc.fps:.2f} fps; body {body.metadata.get('name')} "
                f"{body.n_vertices} vertices, grid {body.grid[0]}x{body.grid[1]} per patch, {args.skinning}")
     name = "walk" if not args.bvh else Path(args.bvh).stem
-    # motion capture: grounded on this body's soles, contact counted within 3 cm (mocap noise floor)
+    # motion capture: planted and grounded on this body's soles; contact counted within 1 cm
     anim = walk_animation(body, cyc, args.skinning, name=f"{name}_{args.gait}" if not args.bvh else name,
                           progress=not args.quiet, ground=bool(args.bvh),
-                          contact_height=0.03 if args.bvh else 0.005)
+                          contact_height=0.01 if args.bvh else 0.005)
     if fit is not None:
         anim.metadata["fit"] = fit
     m = anim.metadata["metrics"]

@@ -700,3 +700,157 @@ class HangingArmsAdapter:
 
     def __getattr__(self, name):
         return getattr(self._cycle, name)
+
+
+# --------------------------------------------------------------------------- foot plants for motion capture
+
+def _runs_clean(flags, min_len=3, max_gap=2):
+    """Cyclic contact flags without runs shorter than ``min_len`` or gaps shorter than ``max_gap``."""
+    f = np.asarray(flags, bool).copy()
+    for run in _intervals(~f):  # fill short gaps
+        if len(run) <= max_gap and len(run) < f.size:
+            f[run] = True
+    for run in _intervals(f):  # drop blips
+        if len(run) < min_len and len(run) < f.size:
+            f[run] = False
+    return f
+
+
+class PlantedCycle:
+    """A motion-capture cycle with its feet planted: no sliding and no floating during contact.
+
+    Contacts are found on the sole joints (heel, toe end): low (within ``height``
+    of the floor, the 5th percentile of their heights) and slow (under ``speed``
+    m/s in the world frame). During each contact the ankle is moved so that the
+    lower sole joint stays where it was at the middle of the contact and sits on
+    y = 0; the correction eases in and out over ``ease`` frames either side and
+    is a periodic cubic spline in time, so the cycle stays seamless in pose and
+    velocity. The legs are re-solved with two-bone IK (knee towards its
+    original side, foot orientation kept).
+    """
+
+    def __init__(self, cycle, body, height=0.04, speed=0.6, ease=4):
+        from scipy.interpolate import CubicSpline
+
+        skeleton = body.skeleton
+        self._cycle = cycle
+        self.skeleton = skeleton
+        self.period = float(cycle.period)
+        self.frames = int(cycle.frames)
+        self.in_place = bool(getattr(cycle, "in_place", True))
+        self.forward_offset = np.asarray(getattr(cycle, "forward_offset", np.zeros(3)), float)
+        self._tv = _treadmill(cycle)
+        self.metadata = dict(getattr(cycle, "metadata", {}) or {})
+        self.metadata["treadmill_velocity"] = self._tv.tolist()
+        sk = skeleton
+        ix = sk.index
+        F, T = self.frames, self.period
+        t = np.arange(F) * T / F
+        # the body's own sole vertices, carried rigidly by the foot bones (world frame)
+        G = sk.fk(cycle.rotations, cycle.root_translation)
+        G0 = sk.fk(sk.rest_rotations(1))[0]
+        rest = body.rest_vertices()
+        sole = {}
+        for s in ("l", "r"):
+            ids = body.foot_vertices(s)
+            # LBS of the foot's vertices with the weights of their nearest curve points
+            part = [p for p in body.parts if p.role == "foot" and p.side == s][0]
+            from scipy.spatial import cKDTree
+
+            _, k = cKDTree(part.curves.reshape(-1, 3)).query(rest[ids])
+            jj, ww = part.joints.reshape(-1, 4)[k], part.weights.reshape(-1, 4)[k]
+            q = skin_points(rest[ids], jj, ww, G @ np.linalg.inv(G0)[None], "lbs")
+            sole[s] = q + t[:, None, None] * self._tv
+        floor = float(np.percentile(np.concatenate([sole[s][..., 1].min(axis=1) for s in sole]), 5))
+        seam = self.forward_offset + self._tv * T
+        corr = {}
+        info = {"floor_m": floor}
+        track = {}
+        for s in ("l", "r"):
+            Y = sole[s][..., 1]
+            low = Y.min(axis=1)
+            wt = np.exp(-(Y - low[:, None]) / 0.003)  # soft choice of the lowest sole points
+            c = np.einsum("fv,fvd->fd", wt, sole[s]) / wt.sum(axis=1, keepdims=True)
+            nxt = np.roll(c, -1, axis=0)
+            nxt[-1] += seam
+            prv = np.roll(c, 1, axis=0)
+            prv[0] -= seam
+            vel = np.linalg.norm((nxt - prv)[:, [0, 2]], axis=1) / (2 * T / F)
+            contact = _runs_clean((low - floor < height) & (vel < speed))
+            track[s] = (low, c, contact)
+        # lower the whole body onto the floor it stands on (the contacts' median sole height)
+        lows = np.concatenate([track[s][0][track[s][2]] for s in track])
+        self._drop = float(np.median(lows)) if lows.size else 0.0
+        info["body_drop_m"] = self._drop
+        for s in ("l", "r"):
+            low, c, contact = track[s]
+            low = low - self._drop
+            c = c - [0.0, self._drop, 0.0]
+            d = np.zeros((F, 3))
+            wsum = np.zeros(F)
+            for run in _intervals(contact):
+                if len(run) == F:
+                    continue
+                # unwrap the run across the seam
+                cr = c[run].copy()
+                wrap = np.concatenate([[0], np.cumsum(np.diff(run) < 0)])
+                cr += wrap[:, None] * seam
+                anchor = cr[len(run) // 2]
+                dr = np.zeros((len(run), 3))
+                dr[:, [0, 2]] = anchor[[0, 2]] - cr[:, [0, 2]]
+                dr[:, 1] = -low[run]
+                ext = np.arange(-ease, len(run) + ease)
+                vals = np.concatenate([np.repeat(dr[:1], ease, 0), dr, np.repeat(dr[-1:], ease, 0)])
+                ramp = np.ones(ext.size)
+                ramp[:ease] = 0.5 - 0.5 * np.cos(np.pi * (np.arange(ease) + 1) / (ease + 1))
+                ramp[-ease:] = ramp[:ease][::-1]
+                idx = (run[0] + ext) % F
+                np.add.at(d, idx, vals * ramp[:, None])
+                np.add.at(wsum, idx, ramp)
+            d = d / np.maximum(wsum, 1.0)[:, None]
+            d[:, 1] = np.maximum(d[:, 1], -low)  # never below the floor, in contact or not
+            corr[s] = d
+            info[f"contact_{s}"] = float(contact.mean())
+        self.metadata["foot_plant"] = info
+        tt = np.concatenate([t, [T]])
+        self._spline = {s: CubicSpline(tt, np.concatenate([corr[s], corr[s][:1]]), bc_type="periodic", axis=0)
+                        for s in corr}
+        e = self._solve(t, {"rotations": cycle.rotations, "root_translation": cycle.root_translation})
+        self.rotations = e["rotations"]
+        self.root_translation = e["root_translation"]
+        self.times = t
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.period
+
+    def _solve(self, t, e):
+        from .ik import IKHandle, solve_limb
+
+        sk = self.skeleton
+        ix = sk.index
+        R = np.array(e["rotations"], float)
+        root = np.asarray(e["root_translation"], float) - [0.0, self._drop, 0.0]
+        G = sk.fk(R, root)
+        tau = np.mod(t, self.period)
+        for s in ("l", "r"):
+            hip, knee, ankle = (G[:, ix(f"{s}_{n}"), :3, 3] for n in ("thigh", "shin", "foot"))
+            target = ankle + self._spline[s](tau)
+            axis = ankle - hip
+            axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+            off = knee - hip
+            bend = off - np.sum(off * axis, axis=1, keepdims=True) * axis
+            pole = knee + bend / np.maximum(np.linalg.norm(bend, axis=1, keepdims=True), 1e-9) * 0.5
+            R = solve_limb(sk, R, root, IKHandle(f"{s}_foot", target, pole=pole,
+                                                 orientation=G[:, ix(f"{s}_foot"), :3, :3]))
+        return {"rotations": R, "root_translation": root}
+
+    def evaluate(self, times):
+        t = np.atleast_1d(np.asarray(times, float))
+        return self._solve(t, self._cycle.evaluate(t))
+
+    def treadmill_velocity(self):
+        return self._tv
+
+    def __getattr__(self, name):
+        return getattr(self._cycle, name)
