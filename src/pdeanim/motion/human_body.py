@@ -729,7 +729,7 @@ class PlantedCycle:
     original side, foot orientation kept).
     """
 
-    def __init__(self, cycle, body, height=0.04, speed=0.6, ease=4):
+    def __init__(self, cycle, body, height=0.04, speed=0.6, ease=4, drop_percentile=50.0):
         from scipy.interpolate import CubicSpline
 
         skeleton = body.skeleton
@@ -780,7 +780,7 @@ class PlantedCycle:
             track[s] = (low, c, contact)
         # lower the whole body onto the floor it stands on (the contacts' median sole height)
         lows = np.concatenate([track[s][0][track[s][2]] for s in track])
-        self._drop = float(np.median(lows)) if lows.size else 0.0
+        self._drop = float(np.percentile(lows, drop_percentile)) if lows.size else 0.0
         info["body_drop_m"] = self._drop
         for s in ("l", "r"):
             low, c, contact = track[s]
@@ -795,9 +795,21 @@ class PlantedCycle:
                 cr = c[run].copy()
                 wrap = np.concatenate([[0], np.cumsum(np.diff(run) < 0)])
                 cr += wrap[:, None] * seam
-                anchor = cr[len(run) // 2]
+                # the sole points touching the floor in two consecutive frames must not move:
+                # integrate their mean horizontal motion (a rolling foot changes which points touch)
+                Ys = sole[s][..., 1]
+                inc = np.zeros((len(run), 2))
+                for n in range(1, len(run)):
+                    i0, i1 = run[n - 1], run[n]
+                    sel = (Ys[i0] - Ys[i0].min() < 0.005) & (Ys[i1] - Ys[i1].min() < 0.005)
+                    shift = seam[[0, 2]] if i1 < i0 else 0.0
+                    if sel.any():
+                        inc[n] = (sole[s][i1, sel][:, [0, 2]] + shift - sole[s][i0, sel][:, [0, 2]]).mean(axis=0)
+                    else:
+                        inc[n] = cr[n, [0, 2]] - cr[n - 1, [0, 2]]
+                moved = np.cumsum(inc, axis=0)
                 dr = np.zeros((len(run), 3))
-                dr[:, [0, 2]] = anchor[[0, 2]] - cr[:, [0, 2]]
+                dr[:, [0, 2]] = moved[len(run) // 2] - moved
                 dr[:, 1] = -low[run]
                 ext = np.arange(-ease, len(run) + ease)
                 vals = np.concatenate([np.repeat(dr[:1], ease, 0), dr, np.repeat(dr[-1:], ease, 0)])
@@ -840,6 +852,8 @@ class PlantedCycle:
             axis /= np.linalg.norm(axis, axis=1, keepdims=True)
             off = knee - hip
             bend = off - np.sum(off * axis, axis=1, keepdims=True) * axis
+            # a little of the pelvis' forward axis keeps the pole well defined when the leg is straight
+            bend = bend + 0.02 * G[:, ix("hips"), :3, 2]
             pole = knee + bend / np.maximum(np.linalg.norm(bend, axis=1, keepdims=True), 1e-9) * 0.5
             R = solve_limb(sk, R, root, IKHandle(f"{s}_foot", target, pole=pole,
                                                  orientation=G[:, ix(f"{s}_foot"), :3, :3]))
