@@ -164,3 +164,47 @@ def test_quality_metrics_on_known_deformations():
     assert signed_volume(V, F) == pytest.approx(4 / 3 * np.pi, rel=0.02)
     open_q = transfer_quality(frames[:2], F[: len(F) // 2])
     assert open_q["volume_change"] is None and open_q["summary"]["volume_change_max"] is None
+
+
+def test_transfer_option_errors():
+    V, F = _sphere(2)
+    anim = _anim(V, F)
+    with pytest.raises(PdeanimError, match="relative_to"):
+        transfer_animation(anim, V * 1.01, F, relative_to="middle")
+    with pytest.raises(PdeanimError, match="rest pose must have shape"):
+        transfer_animation(anim, V * 1.01, F, rest=V[:10])
+    with pytest.raises(PdeanimError, match="unknown alignment"):
+        transfer_animation(anim, V * 1.01, F, alignment="sideways")
+    b = bind_closest(V, F, V * 1.01)
+    with pytest.raises(PdeanimError, match="reference pose"):
+        b.apply(anim.frames, reference=V[:3])
+    with pytest.raises(PdeanimError, match="target faces"):
+        bind_closest(V, F, V * 1.01, target_faces=np.array([[0, 1, 10**6]]), far=(0.5, 1.5))
+
+
+def test_rest_pose_binding_and_relative_to():
+    V, F = _sphere(2)
+    anim = _anim(V, F)
+    bent = anim.frames[1]
+    # an animation whose frame 0 is not its rest pose
+    shifted = Animation(np.roll(anim.frames, -1, axis=0), F, fps=6.0)
+    out0 = transfer_animation(shifted, V * 1.01, F, rest=V)
+    np.testing.assert_array_equal(out0.frames[0], V * 1.01)  # frame 0 is the target exactly
+    outr = transfer_animation(shifted, V * 1.01, F, rest=V, relative_to="rest")
+    # relative to rest: frame 0 carries the source's bend away from rest
+    assert np.abs(outr.frames[0] - V * 1.01).max() == pytest.approx(np.abs(bent - V).max(), rel=0.2)
+    assert outr.metadata["transfer"]["relative_to"] == "rest"
+
+
+def test_harmonic_far_field_keeps_on_surface_vertices_exact():
+    V, F = _sphere(2)
+    Vt, Ft = _sphere(3)
+    Vt = Vt.copy()
+    Vt[Vt[:, 2] > 0.8] *= [1.0, 1.0, 1.25]  # a cap that stands off the source
+    plain = bind_closest(V, F, Vt)
+    far = bind_closest(V, F, Vt, target_faces=Ft, far=(0.5, 1.5))
+    assert far.info["far_vertices"] > 0
+    near = plain.distance < 0.5 * far.info["edge"]
+    diff = abs(far.matrix - plain.matrix).sum(axis=1).A.ravel()
+    assert np.all(diff[near] < 1e-12)
+    np.testing.assert_allclose(far.matrix.sum(axis=1).A.ravel(), 1.0)

@@ -169,3 +169,19 @@ def test_cli_transfer_errors(tmp_path):
     r = _cli("transfer", "bad.npz", "--to", str(DATA / "blub_low.obj"), "-o", "o.npz", "--align", "magic",
              cwd=tmp_path)
     assert r.returncode == 2 and "auto, none, principal" in r.stderr
+
+
+def test_cli_transfer_relative_to_rest_needs_a_rest_pose(tmp_path):
+    from pdeanim.io.npz import save_animation
+
+    fit = fit_mesh(DATA / "blub_low.obj", report=False)
+    save_animation(tmp_path / "swim.npz", swim_animation(fit))
+    r = _cli("transfer", "swim.npz", "--to", str(DATA / "blub_low.obj"), "-o", "o.npz", "--relative-to", "rest",
+             cwd=tmp_path)
+    assert r.returncode == 2 and "rest_vertices" in r.stderr
+    r = _cli("transfer", "swim.npz", "--to", str(DATA / "blub_low.obj"), "-o", "o.npz", "--relative-to", "now",
+             cwd=tmp_path)
+    assert r.returncode == 2 and "frame0, rest" in r.stderr
+    r = _cli("transfer", "swim.npz", "--to", str(DATA / "blub_low.obj"), "-o", "o.npz", "--axial-weight", "-1",
+             cwd=tmp_path)
+    assert r.returncode == 2 and "axial-weight" in r.stderr

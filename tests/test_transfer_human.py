@@ -172,3 +172,28 @@ def test_proxy_fitting_and_json_assets():
     assert 0.5 < d.mean() < 0.75  # dm; data README: about 0.62 dm (modelled on a modified body)
     skel = read_json_asset(DATA / "default.mhskel")
     assert isinstance(skel, dict) and skel
+
+
+def test_makehuman_unit_and_json_errors(tmp_path):
+    from pdeanim.errors import PdeanimError
+    from pdeanim.io.makehuman import read_json_asset
+
+    fit = read_fitting(DATA / "male_elegantsuit01.mhclo")
+    base = load_mesh(DATA / "base.obj")
+    with pytest.raises(PdeanimError, match="units"):
+        evaluate_fitting(fit, base.vertices, units="inch")
+    with pytest.raises(PdeanimError, match="units"):
+        load_makehuman_obj(DATA / "base.obj", units="ft")
+    bad = tmp_path / "x.mhskel"
+    bad.write_text("{not json")
+    with pytest.raises(PdeanimError, match="not valid JSON"):
+        read_json_asset(bad)
+    arr = tmp_path / "y.mhw"
+    arr.write_text("[1, 2]")
+    with pytest.raises(PdeanimError, match="JSON object"):
+        read_json_asset(arr)
+    with pytest.raises(PdeanimError, match="no such file"):
+        read_json_asset(tmp_path / "none.mhw")
+    with pytest.raises(PdeanimError, match="has no groups"):
+        LoadedMesh = type(base)
+        LoadedMesh(base.vertices, base.faces).group_faces("body")

@@ -203,7 +203,8 @@ def pde_surface(curves, smoothing=DEFAULT_SMOOTHING, grid=(41, 41), modes=None, 
 
 def fit_mesh(mesh_or_path, sections=None, K=DEFAULT_K, axis=None, up=None, flip=None,
              smoothing=DEFAULT_SMOOTHING, modes=None, adapt=1.0, angle_weight=0.5,
-             fins="sections", grid=(41, 41), normalize=True, report=True, progress=False) -> FitResult:
+             fins="sections", chain_fit="lsq", grid=(41, 41), normalize=True, report=True,
+             progress=False) -> FitResult:
     """Fit a chain of PDE patches to a mesh.
 
     Parameters
@@ -320,7 +321,7 @@ def fit_mesh(mesh_or_path, sections=None, K=DEFAULT_K, axis=None, up=None, flip=
         secs_out = secs
     else:
         secs_out = secs
-    chain = chain_from_sections(secs_out)
+    chain = chain_from_sections(secs_out, fit=chain_fit)
     curve_set = make_curve_set(chain, smoothing, modes, units="model" if normalize else "mesh")
     _progress(f"fit: {n} sections x {K} points ({len(missing)} filled) in {time.perf_counter() - t0:.2f} s", progress)
 

@@ -7,10 +7,10 @@ import numpy as np
 from .._fileio import atomic_path
 
 
-def _shade(ax, V, F, color, max_faces=12000):
+def _shade(ax, V, F, color, max_faces=60000):
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    if len(F) > max_faces:  # thin out for speed; the picture is a preview
+    if len(F) > max_faces:  # very large meshes: a regular subset (a preview, holes and all)
         F = F[np.linspace(0, len(F) - 1, max_faces).astype(int)]
     tri = V[F]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -24,15 +24,15 @@ def _shade(ax, V, F, color, max_faces=12000):
 
 
 def _frame(ax, pts, title):
-    # show model z (body axis) horizontally: plot (z, x, y) so the fish lies left-right
+    # pts are already (z, x, y): the body axis runs left-right, dorsal up; equal scales on all axes
     lo, hi = pts.min(0), pts.max(0)
-    c = 0.5 * (lo + hi)
-    r = 0.5 * float(np.max(hi - lo))
-    ax.set_xlim(c[2] - r, c[2] + r)
-    ax.set_ylim(c[0] - r, c[0] + r)
-    ax.set_zlim(c[1] - r, c[1] + r)
-    ax.set_box_aspect((1, 1, 1))
-    ax.view_init(elev=18, azim=-62)
+    pad = 0.02 * float(np.max(hi - lo))
+    lo, hi = lo - pad, hi + pad
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(tuple(hi - lo), zoom=1.25)
+    ax.view_init(elev=20, azim=-65)
     ax.set_axis_off()
     ax.set_title(title, fontsize=10)
 
@@ -57,7 +57,7 @@ def fit_picture(result, path, force=False, grid=(41, 41), dpi=110):
 
     mv = result.model_vertices()
     sv, sf = result.surface_mesh(grid)
-    fig = plt.figure(figsize=(13.5, 4.6))
+    fig = plt.figure(figsize=(15, 4.2))
     ax = fig.add_subplot(1, 3, 1, projection="3d")
     _shade(ax, _zxy(mv), result.mesh.faces, np.array([0.75, 0.72, 0.66]))
     _frame(ax, _zxy(mv), f"mesh ({result.mesh.n_vertices} vertices)")
@@ -68,7 +68,7 @@ def fit_picture(result, path, force=False, grid=(41, 41), dpi=110):
         on = i % 3 == 0
         ax.plot(cc[:, 0], cc[:, 1], cc[:, 2], lw=1.2 if on else 0.6,
                 color="tab:blue" if on else "tab:orange", alpha=1.0 if on else 0.7)
-    _frame(ax, _zxy(mv), f"{len(C)} curves (blue: sections, orange: control)")
+    _frame(ax, _zxy(mv), f"{len(C)} curves (blue: sections on the mesh, orange: control curves)")
     ax = fig.add_subplot(1, 3, 3, projection="3d")
     _shade(ax, _zxy(sv), sf, np.array([0.55, 0.7, 0.9]))
     e = result.report.get("errors", {}).get("mesh_to_surface")
@@ -76,5 +76,5 @@ def fit_picture(result, path, force=False, grid=(41, 41), dpi=110):
     _frame(ax, _zxy(mv), f"PDE surface, {(len(C) - 1) // 3} patches\n{sub}")
     fig.tight_layout()
     with atomic_path(path, force) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
+        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight")
     plt.close(fig)
