@@ -149,3 +149,39 @@ def test_mesh_fit_swim_transfer(tmp_path, monkeypatch, capsys):
         assert report["errors"] == 0 and report["warnings"] == 0
     assert run_cli(tmp_path, monkeypatch, "swim", "--mesh", "nope.obj", "-o", "y.glb") == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_demo_outputs(tmp_path, capsys):
+    from pdeanim.cli.swim import demo_outputs
+
+    written = demo_outputs(tmp_path)
+    names = sorted(p.name for p in written)
+    assert "trout_swim.glb" in names and "trout_spine_cycle.png" in names
+    assert any(n.startswith("trout_swim.") and n.endswith((".mp4", ".gif")) for n in names)
+    for p in written:
+        assert p.stat().st_size > 1000
+    assert "travelling index" in capsys.readouterr().out
+
+
+def test_help_is_cheap():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", "import sys; from pdeanim.cli import main; "
+                          "sys.argv=['pdeanim','swim','--help']; main()"], capture_output=True, text=True)
+    assert "--species" in out.stdout and "--model" in out.stdout and "spine_length/2π" in out.stdout
+
+
+def test_usd(tmp_path, monkeypatch):
+    pytest.importorskip("pxr", reason="the USD extra (usd-core) is not installed")
+    assert run_cli(tmp_path, monkeypatch, "swim", "--species", "eel", "--grid", "11x17", "-o", "e.usda",
+                   "--quiet") == 0
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(tmp_path / "e.usda"))
+    meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+    assert len(meshes) == 1
+    pts = UsdGeom.Mesh(meshes[0]).GetPointsAttr()
+    times = pts.GetTimeSamples()
+    assert len(times) == 25  # 24 frames + the closing key
+    np.testing.assert_allclose(np.array(pts.Get(times[0])), np.array(pts.Get(times[-1])), atol=1e-6)

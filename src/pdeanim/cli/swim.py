@@ -53,7 +53,8 @@ def add_parser(sub, name, help_text):
                     "written by OUT's extension (.glb, .gltf, .pc2, .mdd, .usda, .usdc, .npz, or a folder "
                     "for an OBJ sequence).",
         epilog="Models: 'travelling' (default) is a head-to-tail wave A(x) sin(2π(f t - x/λ)) with published "
-               "envelopes; 'paper' is the paper's Eq. 11 with its Table 1 row for the species, a standing wave. "
+               "envelopes; 'paper' is the paper's Eq. 11 with its Table 1 row for the species, a standing wave, "
+               "with u = 2π along the PDE spine and Ω in units of spine_length/2π. "
                "Lengths are fractions of the body length L (model units, L = 1; --length scales the export).")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file (format from its extension)")
     p.add_argument("--species", type=_Choice("species", SPECIES, "species"), default=DEFAULT_SPECIES,

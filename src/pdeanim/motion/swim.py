@@ -296,10 +296,10 @@ class TravellingModel:
 #: Travelling-wave presets per species: numbers from fish-swimming.md §1.2 (tail half
 #: amplitude A/L, wavelength λ/L, slip chosen so St = 2A/(slip λ) lands in the mode's range).
 TRAVELLING_PRESETS = {
-    "eel": dict(tail_amplitude=0.09, wavelength=0.65, frequency=1.0, envelope="linear", slip=0.7),
+    "eel": dict(tail_amplitude=0.09, wavelength=0.65, frequency=1.0, envelope="linear", slip=0.75),
     "trout": dict(tail_amplitude=0.08, wavelength=1.0, frequency=1.0, envelope="videler-hess", slip=0.6),
     "tropical": dict(tail_amplitude=0.10, wavelength=1.05, frequency=1.0, envelope="quadratic", slip=0.75),
-    "shark": dict(tail_amplitude=0.09, wavelength=0.85, frequency=1.0, envelope="thunniform", slip=0.8),
+    "shark": dict(tail_amplitude=0.09, wavelength=0.9, frequency=1.0, envelope="thunniform", slip=0.8),
     "dolphin": dict(tail_amplitude=0.12, wavelength=0.9, frequency=1.0, envelope="thunniform", slip=0.8),
 }
 
