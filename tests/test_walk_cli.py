@@ -121,6 +121,15 @@ def test_errors(tmp_path, capsys):
         assert "not both" in capsys.readouterr().err
 
 
+def test_filmstrip(tmp_path):
+    out = tmp_path / "s.npz"
+    strip = tmp_path / "strip.png"
+    assert main(["walk", "-o", str(out), "--filmstrip", str(strip), *FAST]) == 0
+    from PIL import Image
+
+    assert Image.open(strip).size[0] > Image.open(strip).size[1]  # five panels side by side
+
+
 def test_frames_and_fps_set_the_period(tmp_path):
     out = tmp_path / "f.npz"
     assert main(["walk", "--frames", "20", "--fps", "20", "-o", str(out), "--grid", "11x41", "--quiet"]) == 0

@@ -255,9 +255,9 @@ def run(args) -> int:
     cyc, what = build_cycle(args, body.skeleton, body)
     _say(args, f"{what}; {cyc.frames} frames at {cyc.fps:.2f} fps; body {body.metadata.get('name')} "
                f"{body.n_vertices} vertices, grid {body.grid[0]}x{body.grid[1]} per patch, {args.skinning}")
-    name = "walk" if not args.bvh else Path(args.bvh).stem
+    name = f"{body.metadata.get('name', 'body')}_{args.gait if not args.bvh else Path(args.bvh).stem}"
     # motion capture: planted and grounded on this body's soles; contact counted within 1 cm
-    anim = walk_animation(body, cyc, args.skinning, name=f"{name}_{args.gait}" if not args.bvh else name,
+    anim = walk_animation(body, cyc, args.skinning, name=name,
                           progress=not args.quiet, ground=bool(args.bvh),
                           contact_height=0.01 if args.bvh else 0.005)
     if fit is not None:
@@ -282,8 +282,9 @@ def run(args) -> int:
         from ..render import filmstrip, render_animation
 
         if args.filmstrip:
-            idx = [1, 6, 12, 18, 24] if out_anim.n_frames > 24 else None
-            filmstrip(out_anim, args.filmstrip, frames=tuple(idx or (0,)), view="side", force=args.force)
+            F = out_anim.n_frames
+            idx = (1, 6, 12, 18, 24) if F > 24 else tuple(int(round(x)) for x in np.linspace(0, F - 1, 5))
+            filmstrip(out_anim, args.filmstrip, frames=idx, view="side", force=args.force)
             written.append(Path(args.filmstrip))
         if args.preview:
             render_animation(out_anim, args.preview, force=args.force, view="three_quarter")
