@@ -36,32 +36,6 @@ def check_writable(path, force: bool = False) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_output(path, force: bool = False, mode: str = "wb"):
-    """Context manager yielding a file object; the file appears at ``path`` only on success.
-
-    Examples
-    --------
-    >>> import tempfile, os
-    >>> d = tempfile.mkdtemp()
-    >>> with atomic_output(os.path.join(d, "a.txt"), mode="w") as f:
-    ...     _ = f.write("hello")
-    >>> open(os.path.join(d, "a.txt")).read()
-    'hello'
-    """
-    path = check_writable(path, force)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, mode) as f:
-            yield f
-        os.chmod(tmp, _umask_mode())  # mkstemp makes 0600 files; outputs should look normal
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-@contextlib.contextmanager
 def atomic_path(path, force: bool = False):
     """Yield a temporary path to write to (for libraries that want a file name).
 
@@ -79,6 +53,24 @@ def atomic_path(path, force: bool = False):
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+@contextlib.contextmanager
+def atomic_output(path, force: bool = False, mode: str = "wb"):
+    """Context manager yielding a file object; the file appears at ``path`` only on success.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> d = tempfile.mkdtemp()
+    >>> with atomic_output(os.path.join(d, "a.txt"), mode="w") as f:
+    ...     _ = f.write("hello")
+    >>> open(os.path.join(d, "a.txt")).read()
+    'hello'
+    """
+    with atomic_path(path, force) as tmp:
+        with open(tmp, mode) as f:
+            yield f
 
 
 @contextlib.contextmanager
