@@ -113,6 +113,8 @@ def build_body(spec, grid_shape=DEFAULT_GRID, quiet=True):
 
 def build_cycle(args, skeleton, body=None):
     """The motion: a GaitCycle or a mocap cycle on ``skeleton``. Returns (cycle, description)."""
+    import numpy as np
+
     from ..errors import PdeanimError
 
     if args.bvh:
@@ -152,7 +154,8 @@ def build_cycle(args, skeleton, body=None):
         frames = args.frames or DEFAULT_FRAMES
     cyc = gait_cycle(args.gait, frames, skeleton=skeleton, in_place=args.in_place, **kw)
     cyc = HangingArmsAdapter(cyc, skeleton)  # no-op for the mannequin; A-pose arms for MakeHuman
-    return cyc, f"{args.gait} gait, {cyc.params.speed:.2f} m/s, {cyc.params.cadence:.0f} steps/min"
+    speed = float(np.linalg.norm(cyc.treadmill_velocity()) if args.in_place else cyc.forward_offset[2] / cyc.period)
+    return cyc, f"{args.gait} gait, {speed:.2f} m/s, {cyc.params.cadence:.0f} steps/min"
 
 
 def _fmt(m, prefix=""):
@@ -198,11 +201,27 @@ def transfer_to_mesh(anim, body, target_path, quiet=True):
         lift = -float(verts[:, 1].min())
     verts = verts + [0.0, lift, 0.0]
     rest = body.rest_vertices()
-    binding = bind_closest(rest, body.faces, verts)
-    frames = binding.apply(anim.frames)
+    # a MakeHuman garment with its fitting file beside it, on a MakeHuman body: bind the garment where
+    # its MHCLO puts it on this body (the shipped OBJ sits ~7 cm off the raw base mesh), then move the
+    # user's own vertices by the same displacements
+    bind_at, fitted = verts, None
+    src = body.metadata.get("source")
+    for ext in (".mhclo", ".proxy"):
+        fpath = Path(target_path).with_suffix(ext)
+        if src and fpath.exists():
+            from ..extract.human import makehuman_rig
+            from ..io.makehuman import evaluate_fitting, read_fitting
+
+            fit = read_fitting(fpath)
+            if fit.n_vertices == len(verts):
+                bind_at = evaluate_fitting(fit, makehuman_rig(src)["vertices"], units="m")
+                fitted = str(fpath)
+            break
+    binding = bind_closest(rest, body.faces, bind_at)
+    frames = binding.apply(anim.frames) - bind_at + verts
     meta = dict(anim.metadata)
     meta["transfer"] = {"target": str(target_path), "method": "closest", "target_units": units,
-                        "target_lift_m": lift,
+                        "target_lift_m": lift, "bound_with_fitting": fitted,
                         "target_vertices": int(len(verts)),
                         "bind_distance_m": {"mean": float(binding.distance.mean()),
                                             "p95": float(np.percentile(binding.distance, 95)),
