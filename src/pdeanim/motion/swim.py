@@ -583,8 +583,8 @@ class FishRig:
         area = np.interp(xi_nodes, arc[self.row_nodes], row_area, right=0.0)
         weights = area + 1e-6 * max(row_area.max(), 1e-12)
 
-        spine_len_for_paper = self.spine_length
-        model = make_model(species, opts.model, spine_length=spine_len_for_paper, **opts.overrides)
+        # Ω of the paper model is in units of (spine length)/2π: u = 2π runs along the PDE spine
+        model = make_model(species, opts.model, spine_length=self.spine_length, **opts.overrides)
         if opts.phase:
             model = replace(model, phase=float(opts.phase))
         self.plan = plan_loop(model.frequencies, opts.frames, opts.fps, opts.loop)
@@ -669,7 +669,6 @@ class FishRig:
             sl, take = self._part_take[part]
             nu, nv = self.topology.shapes[part]
             first = take[0] == 0 and (len(take) < 2 or take[1] == nv)
-            start = 0 if first else 0
             body = np.arange(nu * nv)
             expect = []
             r0 = 1 if first else 0
@@ -683,7 +682,6 @@ class FishRig:
             expect = np.concatenate(expect)
             ok = len(expect) == len(take) and np.array_equal(expect, take)
             self._layouts[part] = (sl, first, last, r0, r1) if ok else None
-            del start
         return self._layouts[part]
 
     def _write_grid(self, part, grid, X):
@@ -818,7 +816,7 @@ class FishRig:
         }
         p.update(self.flags)
         if isinstance(self.model, PaperModel):
-            p["table1_row"] = {k: (v if k != "omega_text" else v) for k, v in PAPER_TABLE1[self.species].items()}
+            p["table1_row"] = dict(PAPER_TABLE1[self.species])
             p["omega_unit"] = f"spine_length/2π = {self.model.omega_unit:.6g} L"
         if self.flags["recoil"]:
             p["recoil_mean_rate_residual"] = self.deformer.recoil_residual

@@ -277,7 +277,6 @@ class Fin:
 def build_fins(name: str, body, K: int = 40) -> list[Fin]:
     """Rest curves of every fin of ``name`` on ``body`` (a PDEBody built by :func:`fish_body`)."""
     out = []
-    w_prof, h_prof = profile(name)
     for spec in FINS[check_species(name)]:
         j = np.arange(K)
         phi = TWO_PI * j / K
@@ -313,7 +312,6 @@ def build_fins(name: str, body, K: int = 40) -> list[Fin]:
             origin, axes = _surface_frame(body, sc, spec.v)
             # blend ellipse: chord along the body, thickness across (converted to (s, v))
             ds_dxi = (_s_of_xi(body, spec.xi + 1e-4) - _s_of_xi(body, spec.xi - 1e-4)) / 2e-4
-            _, vp_axes = None, None
             xv = body.evaluate_at(np.array([sc, sc]), np.array([spec.v + 1e-5, spec.v - 1e-5]))
             dv_len = np.linalg.norm(xv[0] - xv[1]) / 2e-5  # |X_v|
             bs = sc + 0.5 * spec.chord * ds_dxi * np.cos(phi)
