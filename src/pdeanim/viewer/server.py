@@ -36,6 +36,7 @@ import os
 import re
 import shutil
 import struct
+import sys
 import threading
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -319,7 +320,9 @@ class ViewerServer(ThreadingHTTPServer):
     """
 
     daemon_threads = True
-    allow_reuse_address = False
+    # POSIX SO_REUSEADDR only lets a restarted viewer take its port back from TIME_WAIT (two
+    # listeners still cannot share it); on Windows it would allow port stealing, so not there
+    allow_reuse_address = not sys.platform.startswith("win")
     host = "127.0.0.1"
 
     def __init__(self, files, port: int = 0, three=None, verbose: bool = False):
