@@ -4,8 +4,9 @@ Run:  .venv/bin/python benchmarks/bench_transfer.py [--repeats N]
 
 For each target (blub_low 945 v, blub 10,786 v, blub subdivided to ~100k v):
 * fit      — ``fit_mesh`` without the error report (load, weld, align, slice, chain);
-* bind     — ``bind_closest`` and ``bind_nearest`` of the target to the PDE surface fitted to
-             Blub (41 x 41 grid per patch, 12,762 vertices), with the fish axial weight;
+* bind     — ``bind_closest`` (plain, and with the fish harmonic far field ``FISH_FAR``) and
+             ``bind_nearest`` of the target to the PDE surface fitted to Blub (41 x 41 grid per
+             patch, 12,762 vertices), with the fish axial weight;
 * frame    — one frame of ``Binding.apply`` (a sparse product and the add), per method.
 
 Medians of ``--repeats`` runs; a table on stdout and JSON in benchmarks/results/transfer.json.
@@ -68,7 +69,7 @@ def main(argv=None):
         raise SystemExit(f"test data not found: {DATA}")
     from pdeanim.extract.fit import fit_mesh
     from pdeanim.extract.load import load_mesh
-    from pdeanim.transfer import FISH_AXIAL_WEIGHT, bind_closest, bind_nearest
+    from pdeanim.transfer import FISH_AXIAL_WEIGHT, FISH_FAR, bind_closest, bind_nearest
 
     targets = [("1k", load_mesh(DATA / "blub_low.obj")), ("10k", load_mesh(DATA / "blub.obj")),
                ("100k", subdivided_blub())]
@@ -83,6 +84,9 @@ def main(argv=None):
         frame = sv + np.random.default_rng(0).normal(0, 0.01, sv.shape)
         for name, binder in (("closest", lambda: bind_closest(sv, sf, mesh.vertices, ref.alignment,
                                                               axial_weight=FISH_AXIAL_WEIGHT)),
+                             ("closest_far", lambda: bind_closest(sv, sf, mesh.vertices, ref.alignment,
+                                                                  axial_weight=FISH_AXIAL_WEIGHT,
+                                                                  target_faces=mesh.faces, far=FISH_FAR)),
                              ("nearest", lambda: bind_nearest(sv, mesh.vertices, ref.alignment,
                                                               axial_weight=FISH_AXIAL_WEIGHT))):
             t_bind, b = _median_time(binder, r)
@@ -92,7 +96,8 @@ def main(argv=None):
             row[f"frame_{name}_ms"] = t_frame * 1e3
         rows.append(row)
         print(f"{label:>5} {row['vertices']:>7} v | fit {t_fit:6.3f} s | bind closest {row['bind_closest_s']:6.3f} s"
-              f" nearest {row['bind_nearest_s']:6.3f} s | frame closest {row['frame_closest_ms']:6.2f} ms"
+              f" +far {row['bind_closest_far_s']:6.3f} s nearest {row['bind_nearest_s']:6.3f} s | frame closest "
+              f"{row['frame_closest_ms']:6.2f} ms +far {row['frame_closest_far_ms']:6.2f} ms"
               f" nearest {row['frame_nearest_ms']:6.2f} ms", flush=True)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     result = {"benchmark": "transfer", "machine": platform.processor() or platform.machine(),

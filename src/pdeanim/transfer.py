@@ -371,31 +371,32 @@ def _umbrella(vertices, faces):
     """
     from scipy.sparse import coo_matrix, diags
 
-    from .extract.load import weld
+    from .extract.load import weld_index
 
-    W = weld(vertices, faces)
-    f = W.faces
-    n = len(W.vertices)
+    _, index = weld_index(vertices)
+    f = index[np.asarray(faces, dtype=np.int64)]
+    n = int(index.max()) + 1 if len(index) else 0
     r = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
     c = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
     A = coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
     A.data[:] = 1.0
-    V = len(W.index)
-    copies = np.bincount(W.index, minlength=n).astype(float)
-    E = coo_matrix((np.ones(V), (np.arange(V), W.index)), shape=(V, n)).tocsr()  # file -> welded
-    Q = coo_matrix((1.0 / copies[W.index], (W.index, np.arange(V))), shape=(n, V)).tocsr()  # welded -> copies
+    V = len(index)
+    copies = np.bincount(index, minlength=n).astype(float)
+    E = coo_matrix((np.ones(V), (np.arange(V), index)), shape=(V, n)).tocsr()  # file -> welded
+    Q = coo_matrix((1.0 / copies[index], (index, np.arange(V))), shape=(n, V)).tocsr()  # welded -> copies
     Mf = (E @ A @ Q).tocsr()
     deg = np.asarray(Mf.sum(axis=1)).ravel()
     return diags(1.0 / np.maximum(deg, 1e-300)) @ Mf, deg > 0
 
 
-def harmonic_far_rows(B0, distance, target_vertices, target_faces, h, far=(0.5, 1.5), iterations=30,
-                      prune=1e-4):
+def harmonic_far_rows(B0, distance, target_vertices, target_faces, h, far=(0.5, 1.5), iterations=8,
+                      prune=1e-3):
     """Extend the binding harmonically into vertices that stand off the source surface.
 
     Vertices closer than ``far[0]·h`` keep their rows of ``B0``; farther ones
     blend (smoothstep, full at ``far[1]·h``) into the average of their mesh
-    neighbours' rows, iterated (Jacobi sweeps on the free rows only), so a fin
+    neighbours' rows, iterated (``iterations`` Jacobi sweeps on the free rows
+    only, weights below ``prune`` dropped to keep the rows short), so a fin
     the fit did not follow moves as a smooth blend of the body around its root
     instead of jumping between the two sides of the surface it is closest to.
 

@@ -243,7 +243,30 @@ class Welded:
     face_part: np.ndarray
 
 
-def weld(vertices, faces, tol: float = 1e-7) -> Welded:
+def weld_index(vertices, tol: float = 1e-6):
+    """Merge coincident points: (first (Vw,) index of each unique point, index (V,) welded id per point).
+
+    Points are equal when they round to the same cell of size ``tol`` times
+    the bounding-box diagonal. Welded ids follow the first occurrence order.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    diag = float(np.linalg.norm(np.ptp(v, axis=0))) if len(v) else 1.0
+    q = np.round((v - v.min(axis=0)) / (tol * (diag or 1.0))).astype(np.int64)
+    span = q.max(axis=0) + 1 if len(q) else np.ones(3, np.int64)
+    if float(span[0]) * float(span[1]) * float(span[2]) < 9e18:
+        key = (q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]  # one int64 per cell: a fast 1-D unique
+        _, first, index = np.unique(key, return_index=True, return_inverse=True)
+    else:  # pragma: no cover - needs tol below 1e-6
+        _, first, index = np.unique(q, axis=0, return_index=True, return_inverse=True)
+    index = index.reshape(-1)
+    # renumber by first occurrence so the welded order follows the file
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return first[order], rank[index]
+
+
+def weld(vertices, faces, tol: float = 1e-6) -> Welded:
     """Merge coincident vertices (``tol`` relative to the bounding-box diagonal).
 
     Duplicated vertices along UV seams or between unmerged triangles (STL) would
@@ -256,10 +279,7 @@ def weld(vertices, faces, tol: float = 1e-7) -> Welded:
 
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    diag = float(np.linalg.norm(np.ptp(v, axis=0))) or 1.0
-    q = np.round(v / (tol * diag)).astype(np.int64)
-    _, first, index = np.unique(q, axis=0, return_index=True, return_inverse=True)
-    index = index.reshape(-1)
+    first, index = weld_index(v, tol)
     wv = v[first]
     wf = index[f]
     ok = (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 0] != wf[:, 2])
