@@ -162,6 +162,7 @@ def shots(tmp_path_factory):
         add(f"{name}_after_0", f"files={i}&t={dt}")            # a quarter frame after it
     add("fish_wire", "files=0&t=0&wireframe=1")
     add("fish_nospine", "files=0&t=0&spine=0")
+    add("walk_nofloor", "files=1&t=0&floor=0")
     add("fish_gltf", "files=3&t=0")
     add("static", "files=5&t=0.5")
     add("broken", "files=0,6&t=0", hud=True)
@@ -317,6 +318,15 @@ def test_wireframe_and_spine_toggles_change_the_picture(shots):
     assert 0.0005 < changed < 0.1, changed  # the red spine line and dots, and only those
     red = (f0[..., 0] > 150) & (f0[..., 1] < 90) & (f0[..., 2] < 90)
     assert red.sum() > 50 and ((nospine[..., 0] > 150) & (nospine[..., 1] < 90) & (nospine[..., 2] < 90)).sum() == 0
+
+
+def test_floor_grid_under_people_only(shots):
+    views = _shot(shots, "all_hud")["viewer"]["views"]
+    assert [v["hasFloor"] for v in views] == [False, True, False, False, False]  # units m, feet on y = 0
+    walk, bare = _image(shots, "walk_0"), _image(shots, "walk_nofloor")
+    grid = (np.abs(walk - bare).max(axis=2) > 8)
+    assert 0.002 < grid.mean() < 0.2, grid.mean()
+    assert _ink(bare) < _ink(walk)
 
 
 def test_side_by_side_in_sync(shots):

@@ -10,7 +10,7 @@ import os
 import signal
 import subprocess
 import sys
-import time
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -288,6 +288,8 @@ def test_view_cli_serves_until_interrupted(tmp_path):
     env = dict(os.environ, PDEANIM_THREE=str(three), CI="1")
     proc = subprocess.Popen([sys.executable, "-m", "pdeanim.cli", "view", str(glb)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    watchdog = threading.Timer(60, proc.kill)  # bounded even if the server never prints
+    watchdog.start()
     try:
         line = proc.stdout.readline()  # blocks until the server prints its address
         assert line.startswith("pdeanim view: serving 1 file at http://127.0.0.1:")
@@ -304,6 +306,7 @@ def test_view_cli_serves_until_interrupted(tmp_path):
         out, err = proc.communicate(timeout=20)
         assert proc.returncode == 0 and "stopped" in out, err
     finally:
+        watchdog.cancel()
         if proc.poll() is None:
             proc.kill()
             proc.wait(10)

@@ -2,8 +2,8 @@
 //
 // Query parameters: t=SECONDS (paused still, mixer.setTime), loop=once (clamp at the
 // closing key: t=T shows the key at T instead of wrapping to 0), speed=X, wireframe=1,
-// spine=0|1, view=iso|side|top|front, fit=shared (one scale for all views; default: each
-// view fits its own cycle), inplace=0 (show a forward-walking cycle as stored instead of
+// spine=0|1, floor=0 (no floor grid under files in metres), view=iso|side|top|front,
+// fit=shared (one scale for all views; default: each view fits its own cycle), inplace=0 (show a forward-walking cycle as stored instead of
 // on a treadmill), hud=0 (canvas only), files=0,2 (a subset).
 // When everything is loaded and drawn: window.__viewer.ready = true, document.title = 'ready'.
 // On failure: window.__viewer.error = '...', document.title = 'error'.
@@ -20,7 +20,7 @@ const MAX_SAMPLED_VERTICES = 4000;
 const state = (window.__viewer = {
   ready: false, error: null, webgl: null, three: THREE.REVISION,
   clips: 0, morphTargets: 0, views: [],
-  time: 0, playing: true, speed: 1, wireframe: false, spine: true, loop: 'repeat', fit: 'own', inplace: true, renders: 0,
+  time: 0, playing: true, speed: 1, wireframe: false, spine: true, floor: true, loop: 'repeat', fit: 'own', inplace: true, renders: 0,
 });
 
 function fail(message) {
@@ -291,6 +291,15 @@ async function loadView(entry, index) {
   view.center = m.box.getCenter(new THREE.Vector3());
   view.radius = 0.5 * m.size;
   view.metrics = m;
+  // a floor grid (0.25 m squares) under people, who stand on y = 0 in metres
+  const units = info && info.units;
+  if (units === 'm' && Math.abs(m.box.min.y) < 0.1) {
+    const extent = Math.max(1, Math.ceil(2 * 1.5 * Math.max(m.box.max.x - m.box.min.x, m.box.max.z - m.box.min.z)) / 2);
+    const floor = new THREE.GridHelper(extent, Math.round(extent / 0.25), 0xb0b0b0, 0xd8d8d8);
+    floor.position.set(view.center.x, 0, view.center.z);
+    scene.add(floor);
+    view.floor = floor;
+  }
   return view;
 }
 
@@ -458,6 +467,13 @@ function setSpine(on) {
   for (const view of views) updateSpine(view, viewPhase(view, state.time));
 }
 
+function setFloor(on) {
+  state.floor = !!on;
+  $('floor').checked = state.floor;
+  for (const view of views) if (view.floor) view.floor.visible = state.floor;
+  dirty = true;
+}
+
 function setSpeed(x) {
   if (!(x > 0)) return;
   state.speed = x;
@@ -487,6 +503,7 @@ function wireHud() {
   $('speed').onchange = () => setSpeed(Number($('speed').value));
   $('wire').onchange = () => setWireframe($('wire').checked);
   $('spine').onchange = () => setSpine($('spine').checked);
+  $('floor').onchange = () => setFloor($('floor').checked);
   $('view').onchange = () => setView($('view').value);
   window.addEventListener('keydown', (ev) => {
     if (ev.target && ev.target.tagName === 'SELECT') return;
@@ -498,6 +515,7 @@ function wireHud() {
       case 'ArrowRight': step(+1); break;
       case 'w': case 'W': setWireframe(!state.wireframe); break;
       case 's': case 'S': setSpine(!state.spine); break;
+      case 'f': case 'F': setFloor(!state.floor); break;
       case '[': setSpeed(speeds[Math.max(0, (i < 0 ? 3 : i) - 1)]); break;
       case ']': setSpeed(speeds[Math.min(speeds.length - 1, (i < 0 ? 3 : i) + 1)]); break;
       case '1': setView('iso'); break;
@@ -567,6 +585,8 @@ async function main() {
   setSpeed(speed);
   setWireframe(params.get('wireframe') === '1');
   setSpine(params.get('spine') !== '0');
+  setFloor(params.get('floor') !== '0');
+  $('floor').parentElement.hidden = !views.some((v) => v.floor);
   state.playing = !still;
   updatePlayButton();
   applyTime(t0);
@@ -574,7 +594,7 @@ async function main() {
   state.views = views.map((v) => ({
     name: v.name, url: v.url, frames: v.frames, fps: v.fps, period: v.period,
     vertices: v.vertices, triangles: v.triangles, morphTargets: v.morphTargets, joints: v.joints,
-    clips: v.clips, hasSpine: !!v.spine, spinePoints: v.spine ? v.spine.S : 0,
+    clips: v.clips, hasSpine: !!v.spine, hasFloor: !!v.floor, spinePoints: v.spine ? v.spine.S : 0,
     units: v.info && v.info.units ? v.info.units : null,
     forward: v.forward ? v.forward.toArray() : null, inPlace: !!v.offset,
     seamError: v.metrics.seamError ?? null, seamContinuity: v.metrics.seamContinuity ?? null,
@@ -586,7 +606,7 @@ async function main() {
   state.control = {
     play: () => play(true), pause: () => play(false), toggle: () => play(), step,
     setTime: (t) => { play(false); applyTime(Number(t)); render(); },
-    setSpeed, setWireframe, setSpine, setView, render: () => { render(); dirty = false; },
+    setSpeed, setWireframe, setSpine, setFloor, setView, render: () => { render(); dirty = false; },
   };
 
   render();
