@@ -282,7 +282,7 @@ def test_view_cli_errors(tmp_path):
     assert r.returncode == 0 and "--no-browser" in r.stdout and "127.0.0.1" in r.stdout
 
 
-def test_view_cli_serves_until_interrupted(tmp_path):
+def test_view_cli_serves_until_stopped(tmp_path):
     glb = write_morph_glb(tmp_path / "fish.glb", _tiny_animation())
     three = _fake_three(tmp_path / "js")
     env = dict(os.environ, PDEANIM_THREE=str(three), CI="1")
@@ -302,7 +302,8 @@ def test_view_cli_serves_until_interrupted(tmp_path):
         resp = conn.getresponse()
         assert resp.status == 200 and resp.read() == glb.read_bytes()
         conn.close()
-        proc.send_signal(signal.SIGINT)
+        # SIGTERM (SIGINT may be ignored in a background CI job, and so in its children)
+        proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=20)
         assert proc.returncode == 0 and "stopped" in out, err
     finally:

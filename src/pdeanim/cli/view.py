@@ -80,10 +80,21 @@ def run(args) -> int:
                 print("pdeanim view: no browser found; open the address above yourself", flush=True)
         else:
             print(f"pdeanim view: not opening a browser ({reason}); open the address above yourself", flush=True)
+    import signal
+
+    def _terminate(signum, frame):  # `kill PID` stops it as cleanly as Ctrl-C
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread (embedded use): leave signals alone
+        previous = None
     try:
         server.serve_forever(poll_interval=0.2)
     except KeyboardInterrupt:
         print("\npdeanim view: stopped", flush=True)
     finally:
         server.server_close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return 0
