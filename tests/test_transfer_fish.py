@@ -185,3 +185,54 @@ def test_cli_transfer_relative_to_rest_needs_a_rest_pose(tmp_path):
     r = _cli("transfer", "swim.npz", "--to", str(DATA / "blub_low.obj"), "-o", "o.npz", "--axial-weight", "-1",
              cwd=tmp_path)
     assert r.returncode == 2 and "axial-weight" in r.stderr
+
+
+def _messy_fish():
+    """A Z-up fish along X: thick head at +X, a hole, a non-manifold flap, a separate dorsal-fin shell."""
+    import trimesh
+
+    s = trimesh.creation.icosphere(subdivisions=4)
+    v = s.vertices.copy()
+    x = v[:, 0]
+    taper = 0.55 + 0.45 * (x + 1) / 2  # thicker towards +X (the head)
+    v[:, 1] *= 0.25 * taper
+    v[:, 2] *= 0.4 * taper
+    v[:, 0] *= 1.5
+    f = s.faces.copy()
+    hole = np.flatnonzero(np.abs(s.vertices[f].mean(1) - [0, 0, -1]).sum(1) < 0.25)
+    f = np.delete(f, hole, axis=0)  # a hole in the belly
+    a, b = f[0, 0], f[0, 1]
+    apex = len(v)
+    v = np.vstack([v, v[[a, b]].mean(0) + [0, 0.2, 0]])
+    f = np.vstack([f, [[a, b, apex]]])  # a third face on an edge: non-manifold
+    fin = trimesh.creation.box(extents=(0.5, 0.02, 0.3))
+    fv = fin.vertices + [0.0, 0.0, 0.5]
+    return np.vstack([v, fv]), np.vstack([f, fin.faces + len(v)])
+
+
+def test_cli_fit_and_transfer_on_a_messy_z_up_ply(tmp_path):
+    import trimesh
+
+    from pdeanim.io.npz import load_animation, save_animation
+
+    v, f = _messy_fish()
+    trimesh.Trimesh(v, f, process=False).export(tmp_path / "fish.ply")
+    r = _cli("fit", "fish.ply", "-o", "c.json", "--report", "rep.json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    import json
+
+    rep = json.loads((tmp_path / "rep.json").read_text())
+    assert rep["head"].startswith("+X")  # the thick end
+    assert rep["parts"] == 2 and rep["topology"]["boundary_edges"] > 0 and rep["topology"]["nonmanifold_edges"] == 1
+    np.testing.assert_allclose(rep["alignment"]["rotation"][1], [0, 0, 1], atol=1e-9)  # dorsal = file +Z
+    assert rep["errors"]["mesh_to_surface"]["mean"] < 0.01
+    # swim the built-in-like travelling wave on the fitted body and carry it onto the file
+    fit = fit_mesh(tmp_path / "fish.ply", report=False)
+    save_animation(tmp_path / "a.npz", swim_animation(fit))
+    r = _cli("transfer", "a.npz", "--to", "fish.ply", "-o", "out.npz", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = load_animation(tmp_path / "out.npz")
+    loaded = load_mesh(tmp_path / "fish.ply")
+    np.testing.assert_array_equal(out.frames[0], loaded.vertices)
+    fin = slice(len(v) - 8, len(v))
+    assert np.abs(out.frames[:, fin] - out.frames[0, fin]).max() > 1e-3  # the separate fin moves too

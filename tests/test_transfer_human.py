@@ -197,3 +197,29 @@ def test_makehuman_unit_and_json_errors(tmp_path):
     with pytest.raises(PdeanimError, match="has no groups"):
         LoadedMesh = type(base)
         LoadedMesh(base.vertices, base.faces).group_faces("body")
+
+
+def test_cli_transfer_onto_the_suit_keeps_its_obj_vertices(tmp_path):
+    """Quads of the suit OBJ are split for glTF; the .glb base mesh is the OBJ's v lines, in order."""
+    import subprocess
+    import sys
+
+    import trimesh
+
+    from pdeanim.io.npz import save_animation
+
+    base = load_mesh(DATA / "base.obj")  # decimetres, as the suit OBJ
+    anim = Animation(smooth_motion(base.vertices * DM_TO_M) / DM_TO_M, base.faces, fps=12.0, name="bend")
+    save_animation(tmp_path / "bend.npz", anim)
+    r = subprocess.run([sys.executable, "-m", "pdeanim.cli", "transfer", "bend.npz", "--to",
+                        str(DATA / "male_elegantsuit01.obj"), "-o", "suit.glb", "--quality", "q.json"],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "identity" in r.stderr  # the suit already sits on the base mesh: no re-alignment
+    v_lines = np.array([[float(x) for x in line.split()[1:4]]
+                        for line in open(DATA / "male_elegantsuit01.obj") if line.startswith("v ")])
+    scene = trimesh.load(tmp_path / "suit.glb", process=False, maintain_order=True)
+    geom = list(scene.geometry.values())[0] if isinstance(scene, trimesh.Scene) else scene
+    assert len(geom.vertices) == len(v_lines) == 7613
+    np.testing.assert_allclose(geom.vertices, v_lines, atol=1e-5 * np.abs(v_lines).max())
+    assert len(geom.faces) == 2 * 7478  # every quad split in two

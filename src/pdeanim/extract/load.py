@@ -231,8 +231,8 @@ class Welded:
     vertices : (Vw, 3)  unique positions
     faces : (nFw, 3)    triangles on them, degenerate ones dropped
     index : (V,) int    welded index of every original vertex
-    part : (Vw,) int    connected-component label, 0 = the largest part (by area)
-    part_area : (nparts,) float   surface area per part, descending
+    part : (Vw,) int    connected-component label, 0 = the largest part (by area), -1 = used by no face
+    part_area : (nparts,) float   surface area per part (parts with faces), descending
     """
 
     vertices: np.ndarray
@@ -291,9 +291,11 @@ def weld(vertices, faces, tol: float = 1e-6) -> Welded:
     ncomp, labels = connected_components(graph, directed=False)
     area = 0.5 * np.linalg.norm(np.cross(wv[wf[:, 1]] - wv[wf[:, 0]], wv[wf[:, 2]] - wv[wf[:, 0]]), axis=1)
     comp_area = np.bincount(labels[wf[:, 0]], weights=area, minlength=ncomp)
-    order = np.argsort(-comp_area, kind="stable")
-    rank = np.empty(ncomp, dtype=np.int64)
-    rank[order] = np.arange(ncomp)
+    has_face = np.bincount(labels[wf[:, 0]], minlength=ncomp) > 0
+    comps = np.flatnonzero(has_face)
+    order = comps[np.argsort(-comp_area[comps], kind="stable")]
+    rank = np.full(ncomp, -1, dtype=np.int64)  # -1: loose vertices that no face uses
+    rank[order] = np.arange(len(order))
     part = rank[labels]
     return Welded(wv, wf, index, part, comp_area[order], part[wf[:, 0]])
 

@@ -230,7 +230,7 @@ def compute_alignment(vertices, faces, axis=None, up=None, flip=None, normalize=
     else:
         info["head"] = "kept by user"
     front = a if head_positive else -a
-    info["head_end"] = ("+" if head_positive else "-") + "axis " + _fmt_dir(a)
+    info["head_end"] = _fmt_dir(front) + " end"
     ez = front
     ey = u0
     ex = np.cross(ey, ez)
