@@ -308,16 +308,14 @@ def side_by_side(panels, path, force=False, view="three_quarter", width=400, hei
             raise PdeanimError(f"side_by_side: panel {k} must be (vertices, faces, title[, options])")
         geom, faces, label = p[0], p[1], p[2]
         opts = dict(p[3]) if len(p) == 4 else {}
-        if faces is None:
+        if faces is None:  # curves only: closed polylines, no surface
             curves = _curves(geom, f"side_by_side panel {k}")
-            lines = [Polyline(c, color=opts.pop("color", (0.1, 0.15, 0.45)), width=1.6, closed=True)
-                     for c in curves]
-            prepared.append((None, None, str(label), dict(opts, polylines=lines + list(opts.get("polylines", ())))))
-            pts = curves.reshape(-1, 3)
+            colour = opts.pop("color", (0.1, 0.15, 0.45))
+            lines = [Polyline(c, color=colour, width=1.6, closed=True) for c in curves]
+            opts["polylines"] = lines + list(opts.get("polylines", ()))
+            prepared.append((None, None, str(label), opts, curves.reshape(-1, 3)))
         else:
-            pts = np.asarray(geom, float).reshape(-1, 3)
-            prepared.append((geom, faces, str(label), opts))
-        prepared[-1] = prepared[-1] + (pts,)
+            prepared.append((geom, faces, str(label), opts, np.asarray(geom, float).reshape(-1, 3)))
     allpts = np.concatenate([q[4] for q in prepared])
     images = []
     for geom, faces, label, opts, pts in prepared:
