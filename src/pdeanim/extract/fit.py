@@ -12,20 +12,21 @@ How the curves are made (see :mod:`pdeanim.extract.sections` for the geometry):
 * each cut's main loop (largest area) is resampled to K points starting on
   the lateral +X ray and turning towards +Y, so corresponding points line up
   from one section to the next;
-* a cubic spline through all n sections (per sample point, parameterised by
-  station index) gives the chain: curves 3k are the sections themselves (the
-  surface passes through them), curves 3k±1 are ``P ± X'/3``, the Hermite
-  control curves of the spline, so that with the order-4 rule
-  ``X_u = 3 (P1 − P0)`` the PDE surface takes the spline's slope at every
-  joint (C1 across patches) and the intermediate sections shape it.
+* the chain: curves 3k are the sections themselves (the surface passes
+  through them); curves 3k±1 are Hermite control curves ``P ± T/3`` whose
+  tangents T are fitted by least squares so that the C1 piecewise-cubic loft
+  passes as close as possible to the intermediate sections (see
+  :func:`chain_from_sections`); with the order-4 rule ``X_u = 3 (P1 − P0)``
+  the PDE surface takes those tangents at every joint.
 
 Fins are **captured inside the sections**: a fin joined to the body surface
 is part of the body's cross-section loops (the loop runs up one side of the
-fin and down the other), and the Fourier modes carry it as far as K and the
-smoothing allow. Fins that are separate shells are not fitted (they are not
-part of the body loop) but they follow the body in a transfer. The fit report
-gives the error at fin vertices and on the rest of the body separately
-(``report['regions']``), which is the measured effect of that choice.
+fin and down the other), and where a cut separates a swept-back fin from the
+body its loop is spliced into the body's (:func:`merge_fin_loops`). Fins that
+are separate shells are not fitted but follow the body in a transfer. The fit
+report gives the error at fin vertices and on the rest of the body separately
+(``report['errors']['regions']``); ``fins='drop'`` measures the alternative
+(docs/fit-and-transfer.md has both on Blub).
 """
 
 from __future__ import annotations
@@ -233,6 +234,8 @@ def fit_mesh(mesh_or_path, sections=None, K=DEFAULT_K, axis=None, up=None, flip=
         'sections' (default): fin loops that a cut separates from the body
         are spliced into the body's loop (:func:`merge_fin_loops`), so the
         fins are captured inside the sections. 'drop': the main loop only.
+    chain_fit : 'lsq' or 'spline'
+        How the control curves are chosen (:func:`chain_from_sections`).
     grid : (NU, NV)
         PDE grid for the fit report (default 41 x 41 per patch).
     normalize : bool
@@ -317,11 +320,7 @@ def fit_mesh(mesh_or_path, sections=None, K=DEFAULT_K, axis=None, up=None, flip=
             a, b = good[max(j - 1, 0)], good[min(j, len(good) - 1)]
             w = 0.0 if a == b else (st[i] - st[a]) / (st[b] - st[a])
             secs[i] = (1 - w) * secs[a] + w * secs[b]
-    if normalize:
-        secs_out = secs
-    else:
-        secs_out = secs
-    chain = chain_from_sections(secs_out, fit=chain_fit)
+    chain = chain_from_sections(secs, fit=chain_fit)
     curve_set = make_curve_set(chain, smoothing, modes, units="model" if normalize else "mesh")
     _progress(f"fit: {n} sections x {K} points ({len(missing)} filled) in {time.perf_counter() - t0:.2f} s", progress)
 
