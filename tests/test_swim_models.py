@@ -92,7 +92,7 @@ def test_envelopes_published_values():
     vh = S.envelope("videler-hess", x, 0.1)
     assert vh[0] == pytest.approx(0.02) and x[np.argmin(vh)] == pytest.approx(0.25, abs=1e-3)
     th = S.envelope("thunniform", x, 0.1)
-    assert th[-1] == pytest.approx(0.1) and np.all(th[x < 0.4] == th[0]) and th[0] < 0.01
+    assert th[-1] == pytest.approx(0.1) and np.all(th[x < 0.35] == th[0]) and th[0] < 0.01
     with pytest.raises(PdeanimError, match="valid envelopes: linear"):
         S.envelope("sine", x, 0.1)
 

@@ -90,7 +90,7 @@ def _env_exponential(x, a_tail, rate=1.0, **_):
     return a_tail * np.exp(rate * (x - 1.0))
 
 
-def _env_thunniform(x, a_tail, onset=0.4, head=0.05, **_):
+def _env_thunniform(x, a_tail, onset=0.35, head=0.08, **_):
     # Motion confined to the peduncle and tail (Donley & Dickson 2000; Lindsey 1978):
     # a small uniform head term plus a quadratic rise behind `onset`. The shape is the
     # project's, not a published law; only its qualitative form is from the literature.
@@ -108,7 +108,7 @@ ENVELOPES = {
     "quadratic": (_env_quadratic, "carangiform quadratic law A_tail (0.02 - 0.0825 s + 0.1625 s^2)/0.1 (Maertens et al. 2017; CubismUP_3D)"),
     "videler-hess": (_env_videler_hess, "carangiform quadratic law A_tail (0.02 - 0.08 s + 0.16 s^2)/0.1 (Videler & Hess 1984 mackerel)"),
     "exponential": (_env_exponential, "anguilliform exponential law A_tail exp(s - 1) (Borazjani & Sotiropoulos 2009 lamprey)"),
-    "thunniform": (_env_thunniform, "tail-confined: A_tail (0.05 + 0.95 r^2), r = max(0, (s - 0.4)/0.6) (peduncle and tail; the project's law)"),
+    "thunniform": (_env_thunniform, "tail-confined: A_tail (0.08 + 0.92 r^2), r = max(0, (s - 0.35)/0.65) (peduncle and tail; the project's law)"),
     "uniform": (_env_uniform, "constant A_tail along the body (a test envelope)"),
 }
 
