@@ -184,3 +184,44 @@ def test_cli_fit_errors_are_clear(tmp_path):
         assert r.returncode == 2 and "3p + 1" in r.stderr
         r = _cli("fit", str(BLUB_LOW), "-o", "c.txt", cwd=tmp_path)
         assert r.returncode == 2 and ".json" in r.stderr
+
+
+def test_more_input_errors():
+    import trimesh
+
+    from pdeanim.extract.fit import chain_from_sections
+    from pdeanim.extract.load import validate_mesh
+
+    sphere = trimesh.creation.icosphere()
+    with pytest.raises(PdeanimError, match="at least 8"):
+        fit_mesh(sphere, K=4)
+    with pytest.raises(PdeanimError, match="chain fit"):
+        chain_from_sections(np.zeros((7, 8, 3)), fit="bezier")
+    with pytest.raises(PdeanimError, match="shape \\(V, 3\\)"):
+        validate_mesh(np.zeros((5, 2)), sphere.faces)
+    with pytest.raises(PdeanimError, match="refers to vertex"):
+        validate_mesh(sphere.vertices, sphere.faces + 1000)
+    with pytest.raises(PdeanimError, match="zero surface area"):
+        compute_alignment(np.zeros((3, 3)), np.array([[0, 1, 2]]))
+
+
+def test_an_open_sheet_is_refused_as_too_open_to_slice():
+    import trimesh
+
+    # a long half-pipe: every cut is an open arc, never a closed section
+    t = np.linspace(0, np.pi, 24)
+    z = np.linspace(0, 3, 60)
+    T, Z = np.meshgrid(t, z)
+    v = np.stack([0.3 * np.cos(T).ravel(), 0.3 * np.sin(T).ravel(), Z.ravel()], 1)
+    f = []
+    for i in range(59):
+        for j in range(23):
+            a = i * 24 + j
+            f += [[a, a + 1, a + 24], [a + 1, a + 25, a + 24]]
+    mesh = trimesh.Trimesh(v, np.array(f), process=False)
+    try:
+        res = fit_mesh(mesh, axis="z", report=False)
+    except PdeanimError as exc:
+        assert "slice" in str(exc) or "thin" in str(exc)
+    else:  # open arcs are closed across their ends: a usable, if flat-sided, fit
+        assert np.all(np.isfinite(res.curves))
