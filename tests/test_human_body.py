@@ -185,16 +185,18 @@ def test_mocap_feet_planted(body):
     from pdeanim.motion.cycles import extract_cycle
     from pdeanim.motion.human_body import PlantedCycle
 
-    cyc = extract_cycle(retarget(load_bvh(bvh), skeleton=body.skeleton), frames=32, in_place=True)
+    cyc = extract_cycle(retarget(load_bvh(bvh), skeleton=body.skeleton), frames=48, in_place=True)
     raw = walk_animation(body, cyc, ground=True).metadata["metrics"]["vertices"]
     planted = PlantedCycle(cyc, body)
     m = walk_animation(body, planted, ground=True).metadata["metrics"]
     v = m["vertices"]
-    # measured on CMU 12_03 (32 frames): raw mocap never gets within 5 mm of the floor on this body
-    # and slides ~10 cm per step; planted, the soles touch and slide a few centimetres at most
+    # measured on CMU 12_03 (48 frames): raw mocap never gets within 5 mm of the floor on this body
+    # (it floats ~15 mm and slides ~10 cm per step); planted: stance 0.60/0.67, slide <= 0.5 cm/step
     assert raw["stance_l"] < 0.2 and raw["stance_r"] < 0.2
-    assert v["stance_l"] > 0.3 and v["stance_r"] > 0.3
+    assert 0.5 <= v["stance_l"] <= 0.75 and 0.5 <= v["stance_r"] <= 0.75
+    assert v["flight"] == 0.0  # a walk: never both feet in the air
     assert v["penetration_m"] <= 0.002
-    assert v["slide_per_step_m_max"] < 0.06
+    assert v["slide_per_step_m_max"] <= 0.01
+    assert 80 <= v["cadence_steps_per_min"] <= 110  # the clip is a slow walk (~90 steps/min)
     assert max(m["closure"].values()) <= 1e-9  # still seamless (in place)
     assert abs(planted.metadata["foot_plant"]["body_drop_m"]) < 0.05

@@ -275,10 +275,10 @@ def run(args) -> int:
     _say(args, f"{what}; {cyc.frames} frames at {cyc.fps:.2f} fps; body {body.metadata.get('name')} "
                f"{body.n_vertices} vertices, grid {body.grid[0]}x{body.grid[1]} per patch, {args.skinning}")
     name = f"{body.metadata.get('name', 'body')}_{args.gait if not args.bvh else Path(args.bvh).stem}"
-    # motion capture: planted and grounded on this body's soles; contact counted within 1 cm
+    # motion capture: planted and grounded on this body's soles; contact = sole within 5 mm of the floor
     anim = walk_animation(body, cyc, args.skinning, name=name,
                           progress=not args.quiet, ground=bool(args.bvh),
-                          contact_height=0.01 if args.bvh else 0.005)
+                          contact_height=0.005)
     if fit is not None:
         anim.metadata["fit"] = fit
     m = anim.metadata["metrics"]

@@ -786,47 +786,61 @@ class PlantedCycle:
             low, c, contact = track[s]
             low = low - self._drop
             c = c - [0.0, self._drop, 0.0]
-            d = np.zeros((F, 3))
-            wsum = np.zeros(F)
-            for run in _intervals(contact):
-                if len(run) == F:
-                    continue
-                # unwrap the run across the seam
-                cr = c[run].copy()
-                wrap = np.concatenate([[0], np.cumsum(np.diff(run) < 0)])
-                cr += wrap[:, None] * seam
-                # the sole points touching the floor in two consecutive frames must not move:
-                # integrate their mean horizontal motion (a rolling foot changes which points touch)
-                Ys = sole[s][..., 1]
-                inc = np.zeros((len(run), 2))
-                for n in range(1, len(run)):
-                    i0, i1 = run[n - 1], run[n]
-                    sel = (Ys[i0] - Ys[i0].min() < 0.005) & (Ys[i1] - Ys[i1].min() < 0.005)
-                    shift = seam[[0, 2]] if i1 < i0 else 0.0
-                    if sel.any():
-                        inc[n] = (sole[s][i1, sel][:, [0, 2]] + shift - sole[s][i0, sel][:, [0, 2]]).mean(axis=0)
-                    else:
-                        inc[n] = cr[n, [0, 2]] - cr[n - 1, [0, 2]]
-                moved = np.cumsum(inc, axis=0)
-                dr = np.zeros((len(run), 3))
-                dr[:, [0, 2]] = moved[len(run) // 2] - moved
-                dr[:, 1] = -low[run]
-                ext = np.arange(-ease, len(run) + ease)
-                vals = np.concatenate([np.repeat(dr[:1], ease, 0), dr, np.repeat(dr[-1:], ease, 0)])
-                ramp = np.ones(ext.size)
-                ramp[:ease] = 0.5 - 0.5 * np.cos(np.pi * (np.arange(ease) + 1) / (ease + 1))
-                ramp[-ease:] = ramp[:ease][::-1]
-                idx = (run[0] + ext) % F
-                np.add.at(d, idx, vals * ramp[:, None])
-                np.add.at(wsum, idx, ramp)
-            d = d / np.maximum(wsum, 1.0)[:, None]
-            d[:, 1] = np.maximum(d[:, 1], -low)  # never below the floor, in contact or not
+            def corrections(contact, low=low, c=c, s=s):
+                d = np.zeros((F, 3))
+                wsum = np.zeros(F)
+                for run in _intervals(contact):
+                    if len(run) == F:
+                        continue
+                    # unwrap the run across the seam
+                    cr = c[run].copy()
+                    wrap = np.concatenate([[0], np.cumsum(np.diff(run) < 0)])
+                    cr += wrap[:, None] * seam
+                    # the sole points touching the floor in two consecutive frames must not move:
+                    # integrate their mean horizontal motion (a rolling foot changes which points touch)
+                    Ys = sole[s][..., 1]
+                    inc = np.zeros((len(run), 2))
+                    for n in range(1, len(run)):
+                        i0, i1 = run[n - 1], run[n]
+                        sel = (Ys[i0] - Ys[i0].min() < 0.005) & (Ys[i1] - Ys[i1].min() < 0.005)
+                        shift = seam[[0, 2]] if i1 < i0 else 0.0
+                        if sel.any():
+                            inc[n] = (sole[s][i1, sel][:, [0, 2]] + shift - sole[s][i0, sel][:, [0, 2]]).mean(axis=0)
+                        else:
+                            inc[n] = cr[n, [0, 2]] - cr[n - 1, [0, 2]]
+                    moved = np.cumsum(inc, axis=0)
+                    dr = np.zeros((len(run), 3))
+                    dr[:, [0, 2]] = moved[len(run) // 2] - moved
+                    dr[:, 1] = -low[run]
+                    ext = np.arange(-ease, len(run) + ease)
+                    vals = np.concatenate([np.repeat(dr[:1], ease, 0), dr, np.repeat(dr[-1:], ease, 0)])
+                    ramp = np.ones(ext.size)
+                    ramp[:ease] = 0.5 - 0.5 * np.cos(np.pi * (np.arange(ease) + 1) / (ease + 1))
+                    ramp[-ease:] = ramp[:ease][::-1]
+                    idx = (run[0] + ext) % F
+                    np.add.at(d, idx, vals * ramp[:, None])
+                    np.add.at(wsum, idx, ramp)
+                d = d / np.maximum(wsum, 1.0)[:, None]
+                d[:, 1] = np.maximum(d[:, 1], -low)  # never below the floor, in contact or not
+                return d
+
+            d = corrections(contact)
+            # a second pass: frames the correction already brings onto the floor are contact too
+            # (the foot gliding in just before the detected contact is stopped, not eased)
+            grown = _runs_clean(contact | (low + d[:, 1] < 0.006))
+            if (grown != contact).any():
+                contact = grown
+                d = corrections(contact)
             corr[s] = d
             info[f"contact_{s}"] = float(contact.mean())
         self.metadata["foot_plant"] = info
         tt = np.concatenate([t, [T]])
         self._spline = {s: CubicSpline(tt, np.concatenate([corr[s], corr[s][:1]]), bc_type="periodic", axis=0)
                         for s in corr}
+        # lower the pelvis where a planted foot is out of the leg's reach (toe-off with a lowered heel)
+        self._reach_drop = None
+        self._reach_drop = self._reach_spline(t, cycle)
+        info["reach_drop_max_m"] = float(self._reach_drop(t).max())
         e = self._solve(t, {"rotations": cycle.rotations, "root_translation": cycle.root_translation})
         self.rotations = e["rotations"]
         self.root_translation = e["root_translation"]
@@ -835,6 +849,38 @@ class PlantedCycle:
     @property
     def fps(self) -> float:
         return self.frames / self.period
+
+    def _targets(self, t, G):
+        ix = self.skeleton.index
+        tau = np.mod(t, self.period)
+        return {s: G[:, ix(f"{s}_foot"), :3, 3] + self._spline[s](tau) for s in ("l", "r")}
+
+    def _reach_spline(self, t, cycle):
+        """Periodic spline of the extra pelvis drop that brings every ankle target within reach."""
+        from scipy.interpolate import CubicSpline
+
+        sk = self.skeleton
+        ix = sk.index
+        root = np.asarray(cycle.root_translation, float) - [0.0, self._drop, 0.0]
+        G = sk.fk(cycle.rotations, root)
+        tg = self._targets(t, G)
+        need = np.zeros(len(t))
+        for s in ("l", "r"):
+            l1 = np.linalg.norm(sk.offsets[ix(f"{s}_shin")])
+            l2 = np.linalg.norm(sk.offsets[ix(f"{s}_foot")])
+            reach = 0.992 * (l1 + l2)
+            hip = G[:, ix(f"{s}_thigh"), :3, 3]
+            h2 = np.sum((hip - tg[s])[:, [0, 2]] ** 2, axis=1)
+            dy = (hip[:, 1] - tg[s][:, 1]) - np.sqrt(np.maximum(reach ** 2 - h2, 0.0))
+            need = np.maximum(need, np.where(h2 < reach ** 2, np.maximum(dy, 0.0), 0.0))
+        # widen and smooth the bumps (circular), never below what is needed
+        F = len(t)
+        k = np.hanning(7)[1:-1]
+        k /= k.sum()
+        wide = np.max([np.roll(need, i) for i in range(-3, 4)], axis=0)
+        smooth = np.real(np.fft.ifft(np.fft.fft(wide) * np.fft.fft(np.roll(np.pad(k, (0, F - k.size)), -2))))
+        drop = np.maximum(smooth, need)
+        return CubicSpline(np.concatenate([t, [self.period]]), np.concatenate([drop, drop[:1]]), bc_type="periodic")
 
     def _solve(self, t, e):
         from .ik import IKHandle, solve_limb
@@ -845,9 +891,12 @@ class PlantedCycle:
         root = np.asarray(e["root_translation"], float) - [0.0, self._drop, 0.0]
         G = sk.fk(R, root)
         tau = np.mod(t, self.period)
+        targets = self._targets(t, G)
+        if self._reach_drop is not None:
+            root = root - np.outer(self._reach_drop(tau), [0.0, 1.0, 0.0])
         for s in ("l", "r"):
             hip, knee, ankle = (G[:, ix(f"{s}_{n}"), :3, 3] for n in ("thigh", "shin", "foot"))
-            target = ankle + self._spline[s](tau)
+            target = targets[s]
             axis = ankle - hip
             axis /= np.linalg.norm(axis, axis=1, keepdims=True)
             off = knee - hip
