@@ -582,6 +582,10 @@ class FishRig:
         xi_nodes = np.concatenate([arc, self.spine_length + step * np.arange(1, n_ext + 1)])
         area = np.interp(xi_nodes, arc[self.row_nodes], row_area, right=0.0)
         weights = area + 1e-6 * max(row_area.max(), 1e-12)
+        self.row_xi = arc[self.row_nodes]
+        # a fitted spine may pause (repeated points): drop zero-length segments, bind rows by ξ
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(rest_mid, axis=0), axis=1) > 1e-12])
+        rest_mid, weights = rest_mid[keep], weights[keep]
 
         # Ω of the paper model is in units of (spine length)/2π: u = 2π runs along the PDE spine
         model = make_model(species, opts.model, spine_length=self.spine_length, **opts.overrides)
@@ -607,7 +611,7 @@ class FishRig:
                                       forward_speed=speed if opts.forward else 0.0)
         d = self.deformer
         # bind the body rows at their exact nodes, the fins' blend points and curves by position
-        row_xi = d.xi[self.row_nodes]
+        row_xi = np.interp(self.row_xi, d.xi, d.xi)  # the node values themselves where rows are nodes
         self.bind_body = d.bind(self.rest_body, xi=np.broadcast_to(row_xi[:, None], self.rest_body.shape[:2]))
         self.bind_blend = []
         self.bind_curves = []
