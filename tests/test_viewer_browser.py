@@ -160,7 +160,12 @@ def shots(tmp_path_factory):
         add(f"{name}_Twrap", f"files={i}&t={T}")               # T wraps to 0 in a repeating loop
         add(f"{name}_before_T", f"files={i}&t={T - dt}")       # a quarter frame before the seam
         add(f"{name}_after_0", f"files={i}&t={dt}")            # a quarter frame after it
-    add("fish_wire", "files=0&t=0&wireframe=1")
+    add("fish_wire", "files=0&t=0&wireframe=1", actions=[
+        # the page's CSP: no connection anywhere but the server (TEST-NET address: unroutable anyway)
+        {"eval": "fetch('http://192.0.2.1/x').then(() => 'fetched', (e) => 'blocked: ' + e)", "as": "fetch"},
+        {"eval": "new Promise((ok) => { const i = new Image(); i.onload = () => ok('loaded');"
+                 " i.onerror = () => ok('blocked'); i.src = 'http://192.0.2.1/x.png'; })", "as": "image"},
+    ])
     add("fish_nospine", "files=0&t=0&spine=0")
     add("walk_nofloor", "files=1&t=0&floor=0")
     add("fish_gltf", "files=3&t=0")
@@ -181,7 +186,8 @@ def shots(tmp_path_factory):
         {"press": "]"}, {"state": "faster"}, {"press": "["}, {"press": "["}, {"state": "slower"},
         {"eval": "(() => { const s = document.getElementById('scrub'); s.value = '500';"
                  " s.dispatchEvent(new Event('input')); })()"}, {"state": "scrubbed"},
-        {"press": " "}, {"wait": 400}, {"state": "playing"}, {"shot": str(tmp / "controls_live.png")},
+        {"press": " "}, {"waitFor": "window.__viewer.time > 0.55"}, {"state": "playing"},
+        {"shot": str(tmp / "controls_live.png")},
     ])
     (tmp / "job.json").write_text(json.dumps({"chromium": _chromium(), "timeout_ms": 60000, "shots": job}))
     try:
@@ -223,6 +229,8 @@ def test_every_page_gets_ready_without_errors(shots):
         assert s["title"] == "ready" and s["viewer"]["ready"] is True, key
         assert s["pageErrors"] == [], (key, s["pageErrors"])
         noise = ("GPU stall due to ReadPixels", "Automatic fallback to software WebGL")
+        if key == "fish_wire":  # the CSP probes' own complaints
+            noise += ("Content Security Policy", "Failed to fetch", "ERR_BLOCKED_BY_CSP")
         assert [c for c in s["console"] if not any(n in c for n in noise)] == [], (key, s["console"])
 
 
@@ -242,8 +250,14 @@ def test_webgl_really_renders(shots):
 
 
 def test_no_request_leaves_the_machine(shots):
-    urls = shots["result"]["requests"]
-    assert urls and all(u.startswith(shots["url"]) or u.startswith(("data:", "blob:")) for u in urls), urls
+    states = _shot(shots, "fish_wire")["states"]
+    assert states["fetch"].startswith("blocked") and states["image"] == "blocked", states
+    urls, failed = shots["result"]["requests"], shots["result"]["failed"]
+    outside = [u for u in urls if not u.startswith(shots["url"]) and not u.startswith(("data:", "blob:"))]
+    # the only outside URLs are the probes above, and the browser stopped them itself
+    assert set(outside) <= {"http://192.0.2.1/x", "http://192.0.2.1/x.png"}, outside
+    assert all(failed.get(u) == "net::ERR_BLOCKED_BY_CSP" for u in outside), failed
+    assert not any(u.startswith(shots["url"]) for u in failed), failed  # every local request worked
     assert any("/three/build/three.module.js" in u for u in urls)
     assert any(u.endswith("/files/1.glb") for u in urls)
 
@@ -360,8 +374,7 @@ def test_controls_step_scrub_speed_and_play(shots):
     assert st["faster"]["speed"] == 2 and st["slower"]["speed"] == 0.5
     assert st["scrubbed"]["time"] == pytest.approx(0.5) and st["scrubbed"]["playing"] is False
     assert st["playing"]["playing"] is True
-    # 400 ms at half speed moves the clock on by roughly 0.2 s (loosely: headless timers vary)
-    assert 0.5 < st["playing"]["time"] < 0.5 + 0.5 * 2.0
+    assert st["playing"]["time"] > 0.55  # the clock runs (waited for, no timing assertion)
     assert _shot(shots, "controls")["viewer"]["renders"] > 2
 
 

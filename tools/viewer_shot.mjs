@@ -7,12 +7,16 @@
 //            "shots": [{"url": "http://127.0.0.1:PORT/?t=0&hud=0", "out": "a.png",
 //                       "width": 640, "height": 480,
 //                       "actions": [{"click": "#fwd"}, {"press": "Space"}, {"eval": "..."},
-//                                   {"wait": 300}, {"shot": "b.png"}, {"state": "after"}]}]}
+//                                   {"eval": "1 + 1", "as": "two"},
+//                                   {"wait": 300}, {"waitFor": "__viewer.time > 0.5"},
+//                                   {"shot": "b.png"}, {"state": "after"}]}]}
 // Each shot opens the page, waits for window.__viewer.ready (or .error), saves a
 // screenshot to "out" (if given), then runs the actions in order ("shot" saves another
-// screenshot, "state" records window.__viewer under that name). Prints one JSON object:
-// {"shots": [{"url", "title", "viewer", "states", "console", "pageErrors"}], "requests": [...]}
-// where "requests" lists every URL any page asked for. Exit 0 when every page got ready,
+// screenshot, "state" records window.__viewer under that name, "eval" with "as" records the
+// expression's value). Prints one JSON object:
+// {"shots": [{"url", "title", "viewer", "states", "console", "pageErrors"}], "requests": [...],
+//  "failed": {url: errorText}} where "requests" lists every URL any page asked for and "failed"
+// those that failed (net::ERR_BLOCKED_BY_CSP: stopped by the page's policy, never sent). Exit 0 when every page got ready,
 // 1 when one reported an error or timed out, 2 on bad usage, 3 when Chromium cannot start.
 import fs from 'node:fs';
 import { createRequire } from 'node:module';
@@ -60,7 +64,18 @@ const snapshot = () => {
   return JSON.parse(JSON.stringify(out));
 };
 
+// The page's CSP forbids eval, so a string predicate is polled from here (page.evaluate
+// goes through the DevTools protocol, which the CSP does not cover).
+async function pollUntil(page, expression) {
+  const deadline = Date.now() + timeout;
+  while (!(await page.evaluate(expression))) {
+    if (Date.now() > deadline) throw new Error(`timed out waiting for ${expression}`);
+    await page.waitForTimeout(50);
+  }
+}
+
 const requests = [];
+const failed = {};
 const results = [];
 let ok = true;
 try {
@@ -68,6 +83,7 @@ try {
     const page = await browser.newPage({ viewport: { width: shot.width ?? 640, height: shot.height ?? 480 } });
     const consoleLines = [], pageErrors = [];
     page.on('request', (r) => requests.push(r.url()));
+    page.on('requestfailed', (r) => { failed[r.url()] = r.failure() ? r.failure().errorText : 'failed'; });
     page.on('console', (m) => { if (m.type() === 'error' || m.type() === 'warning') consoleLines.push(`${m.type()}: ${m.text()}`); });
     page.on('pageerror', (e) => pageErrors.push(String(e)));
     const result = { url: shot.url, title: null, viewer: null, states: {}, console: consoleLines, pageErrors };
@@ -80,8 +96,10 @@ try {
       for (const a of shot.actions ?? []) {
         if (a.click) await page.click(a.click);
         else if (a.press) await page.keyboard.press(a.press);
+        else if (a.eval && a.as) result.states[a.as] = await page.evaluate(a.eval);
         else if (a.eval) await page.evaluate(a.eval);
         else if (a.wait) await page.waitForTimeout(a.wait);
+        else if (a.waitFor) await pollUntil(page, a.waitFor);
         else if (a.shot) {
           await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
           await page.screenshot({ path: a.shot });
@@ -101,5 +119,5 @@ try {
 } finally {
   await browser.close();
 }
-console.log(JSON.stringify({ shots: results, requests: [...new Set(requests)] }));
+console.log(JSON.stringify({ shots: results, requests: [...new Set(requests)], failed }));
 process.exit(ok ? 0 : 1);
