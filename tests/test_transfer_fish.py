@@ -236,3 +236,17 @@ def test_cli_fit_and_transfer_on_a_messy_z_up_ply(tmp_path):
     np.testing.assert_array_equal(out.frames[0], loaded.vertices)
     fin = slice(len(v) - 8, len(v))
     assert np.abs(out.frames[:, fin] - out.frames[0, fin]).max() > 1e-3  # the separate fin moves too
+
+
+def test_cli_transfer_uses_the_fit_alignment_recorded_in_the_animation(tmp_path):
+    from pdeanim.io.npz import load_animation, save_animation
+
+    fit = fit_mesh(DATA / "blub_low.obj")
+    anim = swim_animation(fit)
+    anim.metadata = {"fit": fit.report}  # as an animation of a fitted curve set carries it
+    save_animation(tmp_path / "swim.npz", anim)
+    r = _cli("transfer", "swim.npz", "--to", str(DATA / "blub_low.obj"), "-o", "out.npz", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "recorded by pdeanim fit" in r.stderr
+    out = load_animation(tmp_path / "out.npz")
+    np.testing.assert_allclose(out.frames, transfer_to_fit(anim, fit).frames, atol=1e-12)

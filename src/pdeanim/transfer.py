@@ -515,30 +515,43 @@ def inverse_alignment(al: Alignment) -> Alignment:
                      {"inverse_of": al.info})
 
 
-def auto_alignment(source_vertices, source_faces, target_vertices, target_faces, flip=None):
+def overlaps(source_vertices, target_vertices, alignment=None, tol=0.15) -> bool:
+    """True when the (aligned) target's bounding box matches the source's within ``tol`` of its diagonal."""
+    s = np.asarray(source_vertices, float)
+    t = np.asarray(target_vertices, float)
+    if alignment is not None:
+        t = alignment.to_model(t)
+    diag = np.linalg.norm(np.ptp(s, axis=0))
+    return bool(np.linalg.norm(s.min(0) - t.min(0)) < tol * diag and np.linalg.norm(s.max(0) - t.max(0)) < tol * diag)
+
+
+def auto_alignment(source_vertices, source_faces, target_vertices, target_faces, flip=None, candidates=()):
     """An alignment taking the target mesh onto the source's rest surface.
 
-    If the two already overlap (bounding boxes within 15 % of the source's
-    diagonal in both corners) the identity is used; otherwise both are put in
-    the model frame of :func:`pdeanim.extract.sections.compute_alignment`
-    (principal axes, head by thickness, length 1) and composed.
+    The first of ``candidates`` (e.g. an alignment recorded by ``pdeanim
+    fit``) under which the two meshes overlap (:func:`overlaps`) is used, then
+    the identity if they already overlap; otherwise both are put in the model
+    frame of :func:`pdeanim.extract.sections.compute_alignment` (principal
+    axes, head by thickness, length 1) and composed.
 
     Returns
     -------
-    Alignment (target -> source coordinates), with ``info['mode']``
-    'identity' or 'principal axes'.
+    Alignment (target -> source coordinates), with ``info['mode']``.
     """
     from .extract.load import weld
     from .extract.sections import compute_alignment
 
     s = np.asarray(source_vertices, float)
     t = np.asarray(target_vertices, float)
-    diag = np.linalg.norm(np.ptp(s, axis=0))
-    if (np.linalg.norm(s.min(0) - t.min(0)) < 0.15 * diag and np.linalg.norm(s.max(0) - t.max(0)) < 0.15 * diag
-            and flip is None):
-        al = Alignment.identity()
-        al.info["mode"] = "identity (meshes already overlap)"
-        return al
+    if flip is None:
+        for cand in candidates:
+            if cand is not None and overlaps(s, t, cand):
+                cand.info["mode"] = cand.info.get("mode", "recorded alignment")
+                return cand
+        if overlaps(s, t):
+            al = Alignment.identity()
+            al.info["mode"] = "identity (meshes already overlap)"
+            return al
 
     def body_frame(v, f, flp):
         W = weld(v, f)

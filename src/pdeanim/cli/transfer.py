@@ -94,11 +94,11 @@ def run(args) -> int:
     elif args.align == "principal" or args.flip:
         al = auto_alignment(anim.frames[0], anim.faces, mesh.vertices, mesh.faces, flip=True if args.flip else False)
     else:
-        al = _recorded_alignment(anim.metadata, mesh.n_vertices)
-        if al is None:
-            al = auto_alignment(anim.frames[0], anim.faces, mesh.vertices, mesh.faces)
-        else:
-            al.info["mode"] = "recorded by pdeanim fit"
+        rec = _recorded_alignment(anim.metadata, mesh.n_vertices)
+        if rec is not None:
+            rec.info["mode"] = "recorded by pdeanim fit"
+        # the recorded one only if the animation is in that fit's model frame (it overlaps the aligned mesh)
+        al = auto_alignment(anim.frames[0], anim.faces, mesh.vertices, mesh.faces, candidates=(rec,))
     print(f"transfer: alignment: {al.info.get('mode', al.info.get('axis_source'))}", file=sys.stderr)
     identity = np.allclose(al.rotation, np.eye(3)) and np.allclose(al.origin, 0) and al.scale == 1.0
     w = args.axial_weight if args.axial_weight is not None else (1.0 if identity else FISH_AXIAL_WEIGHT)
