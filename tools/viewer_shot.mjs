@@ -16,7 +16,7 @@
 // expression's value). Prints one JSON object:
 // {"shots": [{"url", "title", "viewer", "states", "console", "pageErrors"}], "requests": [...],
 //  "failed": {url: errorText}} where "requests" lists every URL any page asked for and "failed"
-// those that failed (net::ERR_BLOCKED_BY_CSP: stopped by the page's policy, never sent). Exit 0 when every page got ready,
+// those that failed ("csp": stopped by the page's Content-Security-Policy, never sent). Exit 0 when every page got ready,
 // 1 when one reported an error or timed out, 2 on bad usage, 3 when Chromium cannot start.
 import fs from 'node:fs';
 import { createRequire } from 'node:module';
