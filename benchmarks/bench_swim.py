@@ -71,20 +71,25 @@ def school(rig, n_fish=100, table_size=240, seed=0):
     step = (np.roll(table, -1, axis=0) - table).astype(np.float32)
     buf = np.empty((n_fish,) + table.shape[1:], dtype=np.float32)
 
+    off32 = offsets.astype(np.float32)
+
     def lookup(k):
         out = buf
         u = fish_times(k) / T * table_size
         i = np.floor(u).astype(int) % table_size
-        w = (u - np.floor(u)).astype(np.float32)[:, None, None]
-        np.multiply(step[i], w, out=out)
-        out += table[i]
-        out += offsets[:, None, :].astype(np.float32)
+        w = (u - np.floor(u)).astype(np.float32)
+        for f in range(n_fish):  # fish by fish: no school-sized temporaries, each fish stays in cache
+            np.multiply(step[i[f]], w[f], out=out[f])
+            out[f] += table[i[f]]
+            out[f] += off32[f]
         return out
 
     t_exact = median_time(lambda: exact(7), repeat=3, number=1)
     t_lookup = median_time(lambda: lookup(7), repeat=7)
+    c_exact = cpu_time(lambda: exact(7), repeat=3)
+    c_lookup = cpu_time(lambda: lookup(7), repeat=7)
     err = max(float(np.max(np.linalg.norm(lookup(k) - exact(k), axis=-1))) for k in (3, 11))
-    return t_exact, t_lookup, err
+    return t_exact, t_lookup, err, c_exact, c_lookup
 
 
 def cpu_time(fn, repeat=15):
@@ -126,13 +131,15 @@ def main(quick=False):
     schools = {}
     for g in ((41, 41), (21, 21)):
         r = rig if g == (41, 41) else FishRig(SPECIES, SwimOptions(grid=g))
-        t_exact, t_lookup, err = school(r)
-        schools[f"{g[0]}x{g[1]}"] = {"exact_s": t_exact, "lookup_s": t_lookup, "lookup_error_L": err}
+        t_exact, t_lookup, err, c_exact, c_lookup = school(r)
+        schools[f"{g[0]}x{g[1]}"] = {"exact_s": t_exact, "lookup_s": t_lookup, "lookup_error_L": err,
+                                     "exact_cpu_s": c_exact, "lookup_cpu_s": c_lookup}
         rows.append({"case": f"school of 100 (own phase + speed), {g[0]}x{g[1]}, exact", "vertices": 100 * len(r.part),
                      "ms_per_frame": round(t_exact * 1e3, 1), "frames_per_s": round(1 / t_exact, 1),
-                     "target": ">= 24 fps"})
+                     "cpu_ms_per_frame": round(c_exact * 1e3, 1), "target": ">= 24 fps"})
         rows.append({"case": f"school of 100, {g[0]}x{g[1]}, phase table (240) lookup", "vertices": 100 * len(r.part),
                      "ms_per_frame": round(t_lookup * 1e3, 1), "frames_per_s": round(1 / t_lookup, 1),
+                     "cpu_ms_per_frame": round(c_lookup * 1e3, 1),
                      "target": f">= 24 fps; float32, max error {err:.1e} L"})
     tu = [tu_terzopoulos.run_cycle() for _ in range(3)]
     tu_time = float(np.median([r["time_per_frame_s"] for r in tu]))

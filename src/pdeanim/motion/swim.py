@@ -471,14 +471,16 @@ def _solve_batch(solver, curves, vu: bool = False, chunk: int = 128) -> np.ndarr
     if on_samples:
         # the grid's columns are the curves' own samples, so the synthesis is an inverse real FFT;
         # the order-4 curve rule (X_u = 3 (P1 - P0), ...) is folded into the transfer functions
-        Tc = getattr(solver, "_pdeanim_swim_Tc", None)
-        if Tc is None:
+        Tr = getattr(solver, "_pdeanim_swim_Tr", None)
+        if Tr is None:
             rule = np.array([[1, 0, 0, 0], [-3, 3, 0, 0], [0, 0, 0, 1], [0, 0, -3, 3]], dtype=float)
-            Tc = (T @ rule).astype(complex)  # (nb, nu, 4 curves)
-            solver._pdeanim_swim_Tc = Tc
+            Tr = np.ascontiguousarray(T @ rule)  # (nb, nu, 4 curves), real
+            solver._pdeanim_swim_Tr = Tr
         F = np.fft.rfft(curves, axis=2)  # (B, 4, nb, 3)
         nb = F.shape[2]
-        Y = np.matmul(Tc, F.transpose(2, 1, 0, 3).reshape(nb, 4, B * 3))  # (nb, nu, B*3): one GEMM per bin
+        # the transfer functions are real: multiply real and imaginary parts together as one real GEMM per bin
+        Fr = np.ascontiguousarray(F.transpose(2, 1, 0, 3)).view(np.float64).reshape(nb, 4, B * 6)
+        Y = np.matmul(Tr, Fr).view(np.complex128)  # (nb, nu, B*3)
         Xk = np.fft.irfft(Y.reshape(nb, Y.shape[1], B, 3), n=K, axis=0)  # (K, nu, B, 3)
         return Xk.transpose(2, 0, 1, 3) if vu else Xk.transpose(2, 1, 0, 3)
     P0, P1, P2, P3 = curves[:, 0], curves[:, 1], curves[:, 2], curves[:, 3]
