@@ -10,6 +10,7 @@ nav:
   - Conventions: conventions.md
   - Tutorials:
       - A surface from your own curves: tutorial-curves.md
+      - Walking and running: walking.md
   - The PDE method: pde.md
   - File formats: formats.md
   - Gallery: gallery.md

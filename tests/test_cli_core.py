@@ -52,7 +52,7 @@ def test_surface_from_saved_curve_file(tmp_path):
 
 @pytest.mark.parametrize("args,message", [
     (["surface", "missing.json", "-o", "x.obj"], "no such file"),
-    (["surface", "builtin:whale", "-o", "x.obj"], "valid: example"),
+    (["surface", "builtin:whale", "-o", "x.obj"], "valid: dolphin, eel, example"),
     (["surface", "builtin:example", "-o", "x.fbx"], "unknown mesh format"),
     (["surface", "builtin:example", "-o", "x.obj", "--grid", "banana"], "41x41"),
     (["surface", "builtin:example", "-o", "x.obj", "--smoothing", "-1"], "positive"),

@@ -9,8 +9,8 @@ from ._common import add_force
 
 def add_parser(sub, name, help_text):
     p = sub.add_parser(name, help=help_text, description=(
-        "Build the built-in example PDE body and, where the swimming code is installed, swim the default "
-        "fish; write every output into one folder and list them."))
+        "Build the built-in example PDE body, swim the default fish (a looping .glb, a preview video, the "
+        "spine plot) and walk and run the mannequin; write every output into one folder and list them."))
     p.add_argument("-o", "--output", default="out", metavar="DIR", help="output folder (default: out)")
     add_force(p)
     return p
@@ -55,6 +55,12 @@ def run(args) -> int:
         demo_outputs = None
     if demo_outputs is not None:
         written += demo_outputs(out, force=args.force)
+    try:
+        from .walk import walk_demo_outputs
+    except ImportError:
+        walk_demo_outputs = None
+    if walk_demo_outputs is not None:
+        written += walk_demo_outputs(out, force=args.force)
     print("outputs:")
     for path in written:
         print(f"  {path}")

@@ -293,6 +293,11 @@ def run(args) -> int:
                    f"{1000 * binding.distance.mean():.1f} mm")
         extras = {"walker": {k: v for k, v in extras["walker"].items() if k != "sole_vertices"}}
     kind = output_kind(args.output)
+    if not args.in_place and kind in (".glb", ".gltf", ".usda", ".usdc"):
+        offset = float(np.linalg.norm(anim.metadata["forward_offset_m"]))
+        print(f"pdeanim walk: note: the body walks forward {offset:.2f} m per cycle, so a player that loops the "
+              f"clip jumps back by that much at the seam; pass --in-place for a loop that stays in place "
+              f"(treadmill frame)", file=sys.stderr)
     written += write_animation(args.output, out_anim, force=args.force,
                                extras=extras if kind in (".glb", ".gltf") else None)
     if args.mesh and kind == ".glb":
@@ -343,7 +348,8 @@ def walk_demo_outputs(out_dir, force=False) -> list:
     body = mannequin(grid=DEFAULT_GRID)
     written = []
     for kind in ("walk", "run"):
-        cyc = gait_cycle(kind, DEFAULT_FRAMES, skeleton=body.skeleton, in_place=False)
+        # in place: a looping viewer shows the demo without the stride jump at the seam
+        cyc = gait_cycle(kind, DEFAULT_FRAMES, skeleton=body.skeleton, in_place=True)
         anim = walk_animation(body, cyc, name=f"mannequin_{kind}")
         written += write_animation(out / f"mannequin_{kind}.glb", anim, force=force)
         print(f"{kind}: {summary_line(anim.metadata['metrics'])}")
