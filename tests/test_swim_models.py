@@ -319,3 +319,22 @@ def test_lateral_from_frames_reads_a_synthetic_fish():
     assert rep["wavelength"] == pytest.approx(0.9, rel=0.05)
     assert rep["tail_amplitude"] == pytest.approx(0.1, rel=0.05)
     assert rep["travelling_index"] == pytest.approx(M.travelling_index(model.displacement(np.linspace(0, 1, 40), t)), abs=0.05)
+
+
+def test_tu_terzopoulos_comparator_runs():
+    import sys
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[1] / "benchmarks"
+    sys.path.insert(0, str(bench))
+    try:
+        import tu_terzopoulos as tt
+    finally:
+        sys.path.remove(str(bench))
+    nodes, springs, kind, muscles = tt.lattice()
+    assert nodes.shape == (23, 3) and springs.shape == (91, 2)  # 23 masses, 91 springs: 69 ODEs
+    assert sum(len(v) for v in muscles.values()) == 12 and (kind == "muscle").sum() == 12
+    r = tt.run_cycle(frames=24, settle_cycles=1)
+    assert r["odes"] == 69 and r["time_per_frame_s"] > 0
+    assert r["tail_lateral_half_amplitude_L"] > 0.01  # it does swim
+    assert r["seam_error_L"] > 1e-9  # and, unlike the analytic cycle, does not close exactly
