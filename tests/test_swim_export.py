@@ -147,6 +147,12 @@ def test_mesh_fit_swim_transfer(tmp_path, monkeypatch, capsys):
     if G.validator_available() is None:
         report = G.validate(tmp_path / "x.glb")
         assert report["errors"] == 0 and report["warnings"] == 0
+    # frame 0 can be the input mesh exactly, at the price of a constant offset
+    assert run_cli(tmp_path, monkeypatch, "swim", "--mesh", str(data), "--species", "tropical", "-o", "z.npz",
+                   "--frame0-is-mesh", "--quiet") == 0
+    z = load_animation(tmp_path / "z.npz")
+    np.testing.assert_allclose(z.frames[0], src, atol=1e-12)
+    assert z.metadata["transfer"]["displacement_from"] == "frame 0"
     assert run_cli(tmp_path, monkeypatch, "swim", "--mesh", "nope.obj", "-o", "y.glb") == 2
     assert "no such file" in capsys.readouterr().err
 

@@ -882,7 +882,7 @@ def swim_cycle(species: str, options: SwimOptions | None = None, metrics: bool =
 
 
 def swim_mesh(mesh_path, species: str, options: SwimOptions | None = None, progress: bool = False,
-              method: str = "closest"):
+              method: str = "closest", frame0_is_mesh: bool = False):
     """Swim the user's fish mesh: fit a PDE body to it, swim the body, carry the motion back.
 
     The fit (:func:`pdeanim.extract.fit.fit_mesh`) gives a chain of curves in the
@@ -892,11 +892,16 @@ def swim_mesh(mesh_path, species: str, options: SwimOptions | None = None, progr
     surface (:func:`pdeanim.transfer.bind`, closest point, axial weight for fish)
     and every frame adds the surface's displacement at the bound points.
 
+    With ``frame0_is_mesh`` the displacement is taken relative to frame 0 instead of
+    the rest pose, so frame 0 is the input mesh bit for bit; the price is that the
+    whole cycle then carries frame 0's bend, negated, as a constant offset (the
+    temporal harmonics, hence the wave metrics, are unchanged).
+
     Returns
     -------
     Animation
         The mesh's own vertices (file order, its units and axes) and faces, frame
-        k = mesh + displacement at t_k; ``metadata`` holds the parameters, the fit
+        k = mesh + displacement at t_k (from rest, or from frame 0); ``metadata`` holds the parameters, the fit
         report, the binding and the metrics (spine metrics of the PDE cycle, and
         ``from_vertices`` read from the mesh frames).
     """
@@ -914,7 +919,8 @@ def swim_mesh(mesh_path, species: str, options: SwimOptions | None = None, progr
     elapsed = time.perf_counter() - t0
     pde = Animation(X, rig.faces, rig.plan.fps, rig.spine_samples(state), {}, name=f"{species}_swim_pde")
     binding = bind(method, rig.rest_vertices(), rig.faces, fit.mesh.vertices, fit.alignment, FISH_AXIAL_WEIGHT)
-    frames = binding.apply(X)
+    rest = binding.source_rest
+    frames = binding.apply(X - (X[:1] - rest[None]) if frame0_is_mesh else X)
     spine = fit.alignment.to_mesh(pde.spine.reshape(-1, 3)).reshape(pde.spine.shape)
     metrics = cycle_metrics(rig, pde, state)
     metrics["time_per_frame_s"] = elapsed / len(X)
@@ -927,6 +933,7 @@ def swim_mesh(mesh_path, species: str, options: SwimOptions | None = None, progr
     meta = {"generator": "pdeanim swim --mesh", "source_mesh": str(mesh_path), "parameters": rig.parameters(),
             "fit": fit.report, "alignment": fit.alignment.to_dict(),
             "transfer": {"method": binding.method, "axial_weight": FISH_AXIAL_WEIGHT,
+                         "displacement_from": "frame 0" if frame0_is_mesh else "rest pose",
                          "target_vertices": int(len(fit.mesh.vertices)),
                          "bind_distance_model_units": {"mean": float(d.mean()), "max": float(d.max())}},
             "metrics": metrics, "units": "mesh (the input's own units and axes)"}
