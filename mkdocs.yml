@@ -10,7 +10,10 @@ nav:
   - Conventions: conventions.md
   - Tutorials:
       - A surface from your own curves: tutorial-curves.md
+      - Swimming fish: swimming.md
+      - Your own mesh: fit and transfer: fit-and-transfer.md
       - Walking and running: walking.md
+      - The viewer: viewer.md
   - The PDE method: pde.md
   - File formats: formats.md
   - Gallery: gallery.md

@@ -138,6 +138,7 @@ def test_mesh_fit_swim_transfer(tmp_path, monkeypatch, capsys):
     anim = G.load_glb_animation(tmp_path / "x.glb")
     src = _obj_vertices(data)
     assert anim.n_vertices == len(src) == 945  # the user's vertices, in file order
+    np.testing.assert_allclose(anim.frames[0], src, atol=1e-6)  # frame 0 is the user's mesh (float32 file)
     rest_dist = np.linalg.norm(anim.frames - src[None], axis=-1)
     assert np.median(rest_dist) < 0.2 * np.ptp(src[:, 2])  # still that fish, moved by the wave only
     m = anim.metadata["metrics"]["from_vertices"]
@@ -147,12 +148,17 @@ def test_mesh_fit_swim_transfer(tmp_path, monkeypatch, capsys):
     if G.validator_available() is None:
         report = G.validate(tmp_path / "x.glb")
         assert report["errors"] == 0 and report["warnings"] == 0
-    # frame 0 can be the input mesh exactly, at the price of a constant offset
+    # by default frame 0 is the input mesh bit for bit; --mesh-is-rest takes the mesh as the unbent pose
     assert run_cli(tmp_path, monkeypatch, "swim", "--mesh", str(data), "--species", "tropical", "-o", "z.npz",
-                   "--frame0-is-mesh", "--quiet") == 0
+                   "--quiet") == 0
     z = load_animation(tmp_path / "z.npz")
     np.testing.assert_allclose(z.frames[0], src, atol=1e-12)
     assert z.metadata["transfer"]["displacement_from"] == "frame 0"
+    assert run_cli(tmp_path, monkeypatch, "swim", "--mesh", str(data), "--species", "tropical", "-o", "r.npz",
+                   "--mesh-is-rest", "--quiet") == 0
+    r = load_animation(tmp_path / "r.npz")
+    assert r.metadata["transfer"]["displacement_from"] == "rest pose"
+    assert np.abs(r.frames[0] - src).max() > 1e-3  # the wave at t = 0 bends it
     assert run_cli(tmp_path, monkeypatch, "swim", "--mesh", "nope.obj", "-o", "y.glb") == 2
     assert "no such file" in capsys.readouterr().err
 

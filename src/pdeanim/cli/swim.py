@@ -63,9 +63,10 @@ def add_parser(sub, name, help_text):
                    help="travelling (default) or paper (Eq. 11 with Table 1)")
     p.add_argument("--mesh", metavar="FISH.obj", default=None,
                    help="swim your own fish mesh (fit a PDE body to it, swim, carry the motion back)")
-    p.add_argument("--frame0-is-mesh", action="store_true",
-                   help="with --mesh: make frame 0 the input mesh exactly (motion taken relative to frame 0, "
-                        "so the cycle keeps frame 0's bend as an offset); default: the mesh is the rest pose")
+    p.add_argument("--mesh-is-rest", action="store_true",
+                   help="with --mesh: treat the mesh as the unbent rest pose (frame 0 is then the mesh plus the "
+                        "wave at t = 0); default: frame 0 is the input mesh exactly, the motion taken relative to "
+                        "frame 0 (the wave's harmonics are the same either way)")
     p.add_argument("--frames", type=positive_int, default=24, help="frames per loop (default 24, as in the paper)")
     p.add_argument("--fps", type=positive_float, default=24.0, help="frames per second (default 24); T = frames/fps")
     p.add_argument("--grid", type=grid, default=(41, 41), metavar="NUxNV",
@@ -149,7 +150,7 @@ def _mesh_swim(args, options):
     if not args.quiet:
         print(f"pdeanim swim: fitting a PDE body to {args.mesh}, then {args.species} ({args.model}) ...",
               file=sys.stderr)
-    anim = swim_mesh(args.mesh, args.species, options, progress=not args.quiet, frame0_is_mesh=args.frame0_is_mesh)
+    anim = swim_mesh(args.mesh, args.species, options, progress=not args.quiet, frame0_is_mesh=not args.mesh_is_rest)
     note = anim.metadata.get("loop_note")
     if note:
         print(f"pdeanim swim: note: {note}", file=sys.stderr)
