@@ -98,8 +98,9 @@ def models_page(work: Path) -> str:
              "Every number below is measured by `make gallery` on the files the commands wrote "
              "(`pdeanim swim --species S [--model paper] -o S.npz`, `pdeanim walk --gait G -o G.npz`), from the "
              "vertex positions where the column says so. Paper: Eq. 11 with Table 1 as printed (swimming) and "
-             "Eqs. 9–10 verbatim (gait). Defaults: the travelling wave with inextensible midline, recoil "
-             "correction and volume preservation (swimming); the walk and run gaits (people).", "",
+             "Eqs. 9–10 verbatim (gait). Defaults: the travelling wave with an inextensible midline and "
+             "volume preservation, swimming in place (recoil correction is available with --recoil); the walk and "
+             "run gaits (people).", "",
              "## Swimming", "",
              "| species | model | travelling index (vertices) | wave direction | tail amplitude / L | wavelength / L "
              "| Strouhal | midline length change | volume change | seam error / L |",

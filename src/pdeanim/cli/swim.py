@@ -160,6 +160,7 @@ def _mesh_swim(args, options):
         factor = args.length / float(anim.fit.report.get("length", 1.0) or 1.0) if isinstance(anim.fit.report, dict) else 1.0
         anim = anim.scaled(factor)
     written = write_animation(args.output, anim, force=args.force)
+    written += _figures(args, anim, "lateral", what=f" motion on {Path(args.mesh).name}")
     m = anim.metadata["metrics"]
     if args.report:
         from ..metrics.swim import format_report
@@ -173,6 +174,28 @@ def _mesh_swim(args, options):
         for path in written:
             print(f"  wrote {path}", file=sys.stderr)
     return 0
+
+
+def _figures(args, anim, plane, what=""):
+    """The --plot (spine over a cycle, Fig. 7) and --filmstrip (Figs. 13-15) pictures; returns their paths."""
+    written = []
+    if args.plot:
+        if anim.spine is None:
+            from ..errors import PdeanimError
+
+            raise PdeanimError("--plot needs the spine, which this animation does not carry")
+        from ..render import plot_spine_cycle
+
+        plot_spine_cycle(anim.spine, args.plot, axis_along=2, axis_lateral=0 if plane == "lateral" else 1,
+                         force=args.force, title=f"{args.species}{what}: spine over one cycle ({args.model})")
+        written.append(args.plot)
+    if args.filmstrip:
+        from ..render import filmstrip
+
+        filmstrip(anim, args.filmstrip, view="top" if plane == "lateral" else "side", force=args.force,
+                  title=f"{args.species}{what} ({args.model}) frames 1, 6, 12, 18, 24")
+        written.append(args.filmstrip)
+    return written
 
 
 def _clean(obj):
@@ -244,18 +267,7 @@ def run(args) -> int:
     except PdeanimError:
         raise
     m = anim.metadata.get("metrics", {})
-    if args.plot:
-        from ..render import plot_spine_cycle
-
-        plot_spine_cycle(anim.spine, args.plot, axis_along=2, axis_lateral=0 if rig.plane == "lateral" else 1,
-                         force=args.force, title=f"{args.species}: spine over one cycle ({args.model})")
-        written.append(args.plot)
-    if args.filmstrip:
-        from ..render import filmstrip
-
-        filmstrip(anim, args.filmstrip, view="top" if rig.plane == "lateral" else "side", force=args.force,
-                  title=f"{args.species} ({args.model}) frames 1, 6, 12, 18, 24")
-        written.append(args.filmstrip)
+    written += _figures(args, anim, rig.plane)
     if args.report:
         print(format_report(m))
     if not args.quiet:
