@@ -908,7 +908,7 @@ def swim_mesh(mesh_path, species: str, options: SwimOptions | None = None, progr
     from ..animation import Animation
     from ..extract.fit import fit_mesh
     from ..metrics.swim import cycle_metrics, frames_report
-    from ..transfer import FISH_AXIAL_WEIGHT, bind
+    from ..transfer import FISH_AXIAL_WEIGHT, FISH_FAR, bind
 
     import time
 
@@ -918,8 +918,13 @@ def swim_mesh(mesh_path, species: str, options: SwimOptions | None = None, progr
     X, state = rig.frames()
     elapsed = time.perf_counter() - t0
     pde = Animation(X, rig.faces, rig.plan.fps, rig.spine_samples(state), {}, name=f"{species}_swim_pde")
-    binding = bind(method, rig.rest_vertices(), rig.faces, fit.mesh.vertices, fit.alignment, FISH_AXIAL_WEIGHT)
+    # the far field blends vertices that stand off the PDE surface (thin fins) from their neighbours
+    binding = bind(method, rig.rest_vertices(), rig.faces, fit.mesh.vertices, fit.alignment, FISH_AXIAL_WEIGHT,
+                   target_faces=fit.mesh.faces, far=FISH_FAR)
     rest = binding.source_rest
+    # frame0_is_mesh: displacements from frame 0, so frame 0 is the mesh bit for bit; the cycle then carries
+    # frame 0's bend, negated, as a constant offset (about 1.5 % volume drift on Blub); from the straight rest
+    # pose instead the motion is faithful (no flipped triangles, 0.05 % volume on Blub) but frame 0 is bent.
     frames = binding.apply(X - (X[:1] - rest[None]) if frame0_is_mesh else X)
     spine = fit.alignment.to_mesh(pde.spine.reshape(-1, 3)).reshape(pde.spine.shape)
     metrics = cycle_metrics(rig, pde, state)
@@ -932,7 +937,7 @@ def swim_mesh(mesh_path, species: str, options: SwimOptions | None = None, progr
     d = binding.distance
     meta = {"generator": "pdeanim swim --mesh", "source_mesh": str(mesh_path), "parameters": rig.parameters(),
             "fit": fit.report, "alignment": fit.alignment.to_dict(),
-            "transfer": {"method": binding.method, "axial_weight": FISH_AXIAL_WEIGHT,
+            "transfer": {"method": binding.method, "axial_weight": FISH_AXIAL_WEIGHT, "far_field": list(FISH_FAR),
                          "displacement_from": "frame 0" if frame0_is_mesh else "rest pose",
                          "target_vertices": int(len(fit.mesh.vertices)),
                          "bind_distance_model_units": {"mean": float(d.mean()), "max": float(d.max())}},
