@@ -11,7 +11,7 @@ nav:
   - Tutorials:
       - A surface from your own curves: tutorial-curves.md
       - Swimming fish: swimming.md
-      - Your own mesh: fit and transfer: fit-and-transfer.md
+      - "Your own mesh: fit and transfer": fit-and-transfer.md
       - Walking and running: walking.md
       - The viewer: viewer.md
   - The PDE method: pde.md
