@@ -6,9 +6,11 @@ Rows:
   path (spine state, body moved around it with no PDE re-solve, every fin re-solved
   from its four curves, vertices gathered); target >= 1,000 fps;
 * cost per frame against the grid (21 to 161 per patch);
-* a school of 100 fish, each with its own phase and speed: (a) evaluated exactly,
-  every fish at its own time in one batched call; (b) from a precomputed table of the
-  cycle looked up by phase (linear between table entries), with its error against (a);
+* a school of 100 fish, each with its own phase and speed: (a) evaluated exactly by
+  :class:`pdeanim.motion.school.School` (vertex-major buffer, one batched spectral fin
+  solve for all fish), with its error against (b); (b) the previous exact path,
+  ``FishRig.frames`` at the 100 fish times; (c) from a precomputed table of the cycle
+  looked up by phase (linear between table entries, float32), with its error against (b);
   target >= 24 school frames per second;
 * the comparator the paper argues against: a Tu-Terzopoulos spring-mass fish
   (benchmarks/tu_terzopoulos.py: 23 masses, 91 springs, semi-implicit Euler, 69 ODEs)
@@ -31,6 +33,7 @@ from _common import median_time, report  # noqa: E402
 
 import tu_terzopoulos  # noqa: E402
 
+from pdeanim.motion.school import School  # noqa: E402
 from pdeanim.motion.swim import FishRig, SwimOptions  # noqa: E402
 
 SPECIES = "trout"
@@ -51,17 +54,23 @@ def one_fish(grid=(41, 41), species=SPECIES, repeat=7):
 
 
 def school(rig, n_fish=100, table_size=240, seed=0):
-    """Seconds per school frame: exact (every fish at its own time) and by phase-table lookup."""
+    """Seconds per school frame: exact (pdeanim.motion.school.School, every fish at its own time),
+    the previous exact path (FishRig.frames over the 100 fish times), and by phase-table lookup."""
     rng = np.random.default_rng(seed)
     T = rig.plan.period
     phase = rng.uniform(0, T, n_fish)  # own phase (seconds into the cycle)
     speed = rng.uniform(0.5, 1.5, n_fish)  # own speed: 50-150 % playback rate (phase accumulates)
     offsets = rng.uniform(-3, 3, (n_fish, 3))
+    fish = School(rig, phase, speed, offsets)
+    out = fish.empty()  # vertex-major (V, n, 3) buffer, reused frame after frame
 
     def fish_times(k):
-        return np.mod(phase + speed * k / rig.plan.fps, T)
+        return fish.times(k / rig.plan.fps)
 
     def exact(k):
+        return fish.frame(k / rig.plan.fps, out=out)
+
+    def previous(k):  # the batched single-rig path this replaces
         X, _ = rig.frames(fish_times(k))
         X += offsets[:, None, :]
         return X
@@ -84,12 +93,18 @@ def school(rig, n_fish=100, table_size=240, seed=0):
             out[f] += off32[f]
         return out
 
-    t_exact = median_time(lambda: exact(7), repeat=3, number=1)
+    t_exact = median_time(lambda: exact(7), repeat=15, number=1)
+    t_prev = median_time(lambda: previous(7), repeat=5, number=1)
     t_lookup = median_time(lambda: lookup(7), repeat=7)
-    c_exact = cpu_time(lambda: exact(7), repeat=3)
+    c_exact = cpu_time(lambda: exact(7), repeat=15)
+    c_prev = cpu_time(lambda: previous(7), repeat=5)
     c_lookup = cpu_time(lambda: lookup(7), repeat=7)
-    err = max(float(np.max(np.linalg.norm(lookup(k) - exact(k), axis=-1))) for k in (3, 11))
-    return t_exact, t_lookup, err, c_exact, c_lookup
+    err = max(float(np.max(np.linalg.norm(lookup(k) - previous(k), axis=-1))) for k in (3, 11))
+    # the School is exact: its frames against the single-rig frames, every fish
+    exact_err = max(float(np.max(np.abs(exact(k) - previous(k)))) for k in (3, 11))
+    return {"exact_s": t_exact, "previous_exact_s": t_prev, "lookup_s": t_lookup, "lookup_error_L": err,
+            "exact_error_L": exact_err, "exact_cpu_s": c_exact, "previous_exact_cpu_s": c_prev,
+            "lookup_cpu_s": c_lookup}
 
 
 def cpu_time(fn, repeat=15):
@@ -131,16 +146,20 @@ def main(quick=False):
     schools = {}
     for g in ((41, 41), (21, 21)):
         r = rig if g == (41, 41) else FishRig(SPECIES, SwimOptions(grid=g))
-        t_exact, t_lookup, err, c_exact, c_lookup = school(r)
-        schools[f"{g[0]}x{g[1]}"] = {"exact_s": t_exact, "lookup_s": t_lookup, "lookup_error_L": err,
-                                     "exact_cpu_s": c_exact, "lookup_cpu_s": c_lookup}
-        rows.append({"case": f"school of 100 (own phase + speed), {g[0]}x{g[1]}, exact", "vertices": 100 * len(r.part),
-                     "ms_per_frame": round(t_exact * 1e3, 1), "frames_per_s": round(1 / t_exact, 1),
-                     "cpu_ms_per_frame": round(c_exact * 1e3, 1), "target": ">= 24 fps"})
+        res = school(r)
+        schools[f"{g[0]}x{g[1]}"] = res
+        rows.append({"case": f"school of 100 (own phase + speed), {g[0]}x{g[1]}, exact (School)",
+                     "vertices": 100 * len(r.part), "ms_per_frame": round(res["exact_s"] * 1e3, 1),
+                     "frames_per_s": round(1 / res["exact_s"], 1), "cpu_ms_per_frame": round(res["exact_cpu_s"] * 1e3, 1),
+                     "target": f">= 24 fps; float64, vertex-major, error {res['exact_error_L']:.0e} L"})
+        rows.append({"case": f"school of 100, {g[0]}x{g[1]}, exact via FishRig.frames (previous)",
+                     "vertices": 100 * len(r.part), "ms_per_frame": round(res["previous_exact_s"] * 1e3, 1),
+                     "frames_per_s": round(1 / res["previous_exact_s"], 1),
+                     "cpu_ms_per_frame": round(res["previous_exact_cpu_s"] * 1e3, 1), "target": ""})
         rows.append({"case": f"school of 100, {g[0]}x{g[1]}, phase table (240) lookup", "vertices": 100 * len(r.part),
-                     "ms_per_frame": round(t_lookup * 1e3, 1), "frames_per_s": round(1 / t_lookup, 1),
-                     "cpu_ms_per_frame": round(c_lookup * 1e3, 1),
-                     "target": f">= 24 fps; float32, max error {err:.1e} L"})
+                     "ms_per_frame": round(res["lookup_s"] * 1e3, 1), "frames_per_s": round(1 / res["lookup_s"], 1),
+                     "cpu_ms_per_frame": round(res["lookup_cpu_s"] * 1e3, 1),
+                     "target": f">= 24 fps; float32, max error {res['lookup_error_L']:.1e} L"})
     tu = [tu_terzopoulos.run_cycle() for _ in range(3)]
     tu_time = float(np.median([r["time_per_frame_s"] for r in tu]))
     rows.append({"case": "Tu-Terzopoulos spring-mass fish (69 ODEs)", "vertices": 23,
