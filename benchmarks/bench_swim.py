@@ -150,7 +150,8 @@ def main(quick=False):
         schools[f"{g[0]}x{g[1]}"] = res
         rows.append({"case": f"school of 100 (own phase + speed), {g[0]}x{g[1]}, exact (School)",
                      "vertices": 100 * len(r.part), "ms_per_frame": round(res["exact_s"] * 1e3, 1),
-                     "frames_per_s": round(1 / res["exact_s"], 1), "cpu_ms_per_frame": round(res["exact_cpu_s"] * 1e3, 1),
+                     "frames_per_s": round(1 / res["exact_s"], 1),
+                     "cpu_ms_per_frame": round(res["exact_cpu_s"] * 1e3, 1),
                      "target": f">= 24 fps; float64, vertex-major, error {res['exact_error_L']:.0e} L"})
         rows.append({"case": f"school of 100, {g[0]}x{g[1]}, exact via FishRig.frames (previous)",
                      "vertices": 100 * len(r.part), "ms_per_frame": round(res["previous_exact_s"] * 1e3, 1),

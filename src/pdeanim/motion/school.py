@@ -94,12 +94,14 @@ class School:
         speeds = _vector(speeds, n, "speeds")
         if np.any(speeds < 0):
             i = int(np.argmax(speeds < 0))
-            raise PdeanimError(f"school: speeds[{i}] is {speeds[i]}; a playback rate must be >= 0 (1 = the rig's tempo)")
+            raise PdeanimError(f"school: speeds[{i}] is {speeds[i]}; a playback rate must be >= 0 "
+                               f"(1 = the rig's tempo)")
         if offsets is None:
             offsets = np.zeros((n, 3))
         offsets = np.asarray(offsets, dtype=float)
         if offsets.shape != (n, 3):
-            raise PdeanimError(f"school: offsets must have shape ({n}, 3), one 3-D position per fish, got {offsets.shape}")
+            raise PdeanimError(f"school: offsets must have shape ({n}, 3), one 3-D position per fish, "
+                               f"got {offsets.shape}")
         if not np.all(np.isfinite(offsets)):
             i = int(np.argwhere(~np.isfinite(offsets))[0, 0])
             raise PdeanimError(f"school: offsets[{i}] is not finite; every offset must be three finite numbers")
@@ -131,27 +133,49 @@ class School:
         L[..., 3] = 1.0
         self._L = L
         self._body = (sl.start, first, last, r0, r1, R)
-        # fins: every fin grid must be stored whole and in order after the body for the one-shot synthesis
+        # fins: where each fin's grid rows go
         self._fins = []
-        start = sl.stop
-        plain = True
         for p in range(1, len(rig.part_names)):
             lay = rig._layout(p)
             if lay is None:  # pragma: no cover
                 raise PdeanimError(f"school: the grid layout of part {rig.part_names[p]!r} is not supported")
             self._fins.append(lay)
-            fsl, ffirst, flast, fr0, fr1 = lay
-            plain = plain and fsl.start == start and not ffirst and not flast
-            start = fsl.stop
-        self._fins_plain = plain
+        # where each body row sits on the midline: node interval and weight (rows are bound at nodes)
+        self._body_iw = (b.uniq_idx[self._body_row_of], b.uniq_w[self._body_row_of])
         if rig.fins:
             solver = rig.fin_solver
             K = rig.K
             if solver.order != 2 or len(solver.v) != K or not np.allclose(solver.v, 2 * np.pi * np.arange(K) / K):
-                raise PdeanimError("school: the fin solver must be order 4 with its columns on the curves' samples")  # pragma: no cover
+                # pragma: no cover - FishRig always builds it so
+                raise PdeanimError("school: the fin solver must be order 4 with its columns on the curves' samples")
+            # every fin's four boundary curves as one table of points, (fin, curve, sample) order
+            idx, w, loc = [], [], []
+            for bb, bc in zip(rig.bind_blend, rig.bind_curves):
+                for bnd in (bb, bc):
+                    idx.append(bnd.uniq_idx[bnd.inverse])
+                    w.append(bnd.uniq_w[bnd.inverse])
+                    loc.append(bnd.local)
+            self._fin_iw = (np.concatenate(idx), np.concatenate(w))
+            self._fin_local = np.concatenate(loc)  # (nf 4 K, 3) offsets (axial, lateral, normal)
             # the order-4 curve rule X_u = 3 (P1 - P0), ... folded into the real transfer table (as swim._solve_batch)
             rule = np.array([[1, 0, 0, 0], [-3, 3, 0, 0], [0, 0, 0, 1], [0, 0, -3, 3]], dtype=float)
-            self._Tr = np.ascontiguousarray(solver._T @ rule)  # (nb, nu, 4)
+            Tr = solver._T @ rule  # (nb, nu, 4), real
+            # the real DFT as K rows: Re of bins 0..K/2, Im of bins 1..(K-1)/2 (Im of bin 0 and of the
+            # Nyquist bin vanish for real curves), and the inverse real DFT (solver.synthesis) on them
+            nb = Tr.shape[0]
+            cos_bins = np.arange(nb)
+            sin_bins = np.arange(1, (K - 1) // 2 + 1)
+            v = np.arange(K)
+            th_c = 2 * np.pi * np.outer(cos_bins, v) / K
+            th_s = 2 * np.pi * np.outer(sin_bins, v) / K
+            self._dft = np.vstack([np.cos(th_c), -np.sin(th_s)])  # (K, K): rows -> [Re; Im] of rfft
+            weight = np.full(nb, 2.0 / K)
+            weight[0] = 1.0 / K
+            if K % 2 == 0:
+                weight[-1] = 1.0 / K
+            self._idft = np.ascontiguousarray(np.vstack([weight[:, None] * np.cos(th_c),
+                                                         -weight[sin_bins, None] * np.sin(th_s)]).T)  # (K, K)
+            self._Tr = np.ascontiguousarray(np.concatenate([Tr, Tr[sin_bins]]))  # (K rows, nu, 4)
         ea, eb, en = d.ea, d.eb, d.en
         self._frame_vectors = (ea, eb, en)
 
@@ -211,22 +235,38 @@ class School:
 
     # ------------------------------------------------------------------ kernels
 
+    def _midline_at(self, st, iw, g):
+        """Centre (P, n, 3), k cos, k sin, k (P, n) at points (node interval, weight) -- SpineDeformer._at."""
+        centre, angle, scale = st
+        i, w = iw
+        if not np.any(w):  # on the nodes (the body rows): a plain gather, the same numbers
+            C, ang, k = centre[i], angle[i], scale[i]
+        else:
+            w1 = w[:, None]
+            C = (1 - w1)[..., None] * centre[i] + w1[..., None] * centre[i + 1]
+            ang = (1 - w1) * angle[i] + w1 * angle[i + 1]
+            k = (1 - w1) * scale[i] + w1 * scale[i + 1]
+        if g is not None:
+            k = k * g[None]
+        return C, np.cos(ang) * k, np.sin(ang) * k, k
+
     def _write(self, state, g, out):
         n = self.n
-        d = self.rig.deformer
         ea, eb, en = self._frame_vectors
         start, first, last, r0, r1, R = self._body
         ncol = self._ncol
-        # the body: per row the frame (centre, k cos, k sin, k) of every fish, (R, 4, n, 3)
-        C, kc, ks, k = d._at(self.rig.bind_body, state, g)  # (n, U, 3), (n, U) ...
-        u = self._body_row_of
-        kc, ks, k = kc[:, u].T[..., None], ks[:, u].T[..., None], k[:, u].T[..., None]  # (R, n, 1)
+        # the midline per node, fish innermost: (S, n, 3), (S, n), (S, n)
+        st = (np.ascontiguousarray(state.centre.transpose(1, 0, 2)), np.ascontiguousarray(state.angle.T),
+              np.ascontiguousarray(state.scale.T))
+        # the body: per row the frame (k cos, k sin, k, centre) of every fish, (R, 4, n, 3)
+        C, kc, ks, k = self._midline_at(st, self._body_iw, g)
+        kc, ks, k = kc[..., None], ks[..., None], k[..., None]
         co = np.empty((R, 4, n, 3))
         # out_j = C_j + la (ea_j kc + eb_j ks) + lb (eb_j kc - ea_j ks) + ln en_j k  (SpineDeformer.apply_rows)
         co[:, 0] = kc * ea + ks * eb
         co[:, 1] = kc * eb - ks * ea
         co[:, 2] = k * en
-        co[:, 3] = C[:, u].transpose(1, 0, 2) + self.offsets[None]
+        np.add(C, self.offsets, out=co[:, 3])
         co = co.reshape(R, 4, 3 * n)
         flat = out.reshape(self.n_vertices, 3 * n)
         i = start + (1 if first else 0)
@@ -237,38 +277,41 @@ class School:
         if last:
             flat[i + rows * ncol] = self._L[R - 1, 0] @ co[R - 1]
         if self.rig.fins:
-            self._write_fins(state, g, flat)
+            self._write_fins(st, g, flat)
 
-    def _write_fins(self, state, g, flat):
+    def _write_fins(self, st, g, flat):
         rig = self.rig
-        d = rig.deformer
         n, K = self.n, rig.K
         nf = len(rig.fins)
-        # boundary curves of every fin of every fish, curve samples outermost: (nf, 4, K, n, 3)
-        P = np.empty((nf, 4, K, n, 3))
-        for i, (bb, bc) in enumerate(zip(rig.bind_blend, rig.bind_curves)):
-            P[i, 0] = d.apply(bb, state, g).transpose(1, 0, 2)
-            P[i, 1:] = d.apply(bc, state, g).transpose(1, 2, 0, 3)
+        ea, eb, en = self._frame_vectors
+        # boundary curves of every fin of every fish, (nf 4 K, n, 3): the map of SpineDeformer.apply
+        C, kc, ks, k = self._midline_at(st, self._fin_iw, g)
+        la, lb, ln = (self._fin_local[:, j, None] for j in range(3))
+        comps = (kc * la - ks * lb, ks * la + kc * lb, k * ln)  # axial, lateral, normal
         # a translation of all four curves translates the fin (the rule's derivatives are differences)
-        P += self.offsets
-        S = np.fft.rfft(P.reshape(nf, 4, K, 3 * n), axis=2)  # (nf, 4, nb, 3n)
+        P = C + self.offsets
+        for j in range(3):
+            for e, comp in zip((ea, eb, en), comps):
+                if e[j] == 1:
+                    P[..., j] += comp
+                elif e[j] == -1:
+                    P[..., j] -= comp
+                elif e[j] != 0:  # pragma: no cover - general planes
+                    P[..., j] += e[j] * comp
+        P = P.reshape(nf, 4, K, 3 * n)
         Tr = self._Tr
-        nb, nu = Tr.shape[:2]
-        Y = np.empty((nf, nu, nb, 3 * n), dtype=complex)
-        # real transfer functions: one real product per bin acts on Re and Im side by side
-        np.matmul(Tr[None], S.transpose(0, 2, 1, 3).view(np.float64), out=Y.transpose(0, 2, 1, 3).view(np.float64))
-        if self._fins_plain:
-            sl0 = self._fins[0][0]
-            block = flat[sl0.start:sl0.start + nf * nu * K].reshape(nf, nu, K, 3 * n)
-            np.fft.irfft(Y, n=K, axis=2, out=block)
-            return
-        for i, (sl, first, last, r0, r1) in enumerate(self._fins):  # pragma: no cover - welded fin ends
+        nu = Tr.shape[1]
+        # fin by fin (one fin's spectra stay in cache): the real DFT of its four curves, one real product
+        # per frequency row with the transfer table, and the inverse real DFT straight into the buffer;
+        # every product has 3n columns
+        Y = np.empty((nu, K, 3 * n))
+        for i, (sl, first, last, r0, r1) in enumerate(self._fins):
+            S = np.matmul(self._dft, P[i])  # (4, K rows, 3n)
+            np.matmul(Tr, S.transpose(1, 0, 2), out=Y.transpose(1, 0, 2))
             j = sl.start + (1 if first else 0)
             rows = r1 - r0
-            np.fft.irfft(Y[i, r0:r1], n=K, axis=1, out=flat[j:j + rows * K].reshape(rows, K, 3 * n))
-            if first or last:
-                ends = np.fft.irfft(Y[i, [0, nu - 1]], n=K, axis=1)
-                if first:
-                    flat[sl.start] = ends[0, 0]
-                if last:
-                    flat[j + rows * K] = ends[1, 0]
+            np.matmul(self._idft, Y[r0:r1], out=flat[j:j + rows * K].reshape(rows, K, 3 * n))
+            if first:  # pragma: no cover - welded fin ends (not on the built-in fish)
+                flat[sl.start] = self._idft[0] @ Y[0]
+            if last:  # pragma: no cover
+                flat[j + rows * K] = self._idft[0] @ Y[nu - 1]
