@@ -7,8 +7,8 @@ Fish ``f`` of a school shows, at school time ``t`` (seconds), its rig's cycle at
 (``T`` the rig's loop length), translated by ``offsets[f]``. Every frame is the
 rig's own frame at ``tau_f`` -- the same spine state, the same body map, every
 fin re-solved from its four curves -- so ``School.frame(t)[f]`` equals
-``rig.frames([tau_f])[0][0] + offsets[f]`` to rounding (about 1e-15 L); nothing is
-tabulated or interpolated.
+``rig.frames([tau_f])[0][0] + offsets[f]`` to rounding (measured at most 2e-14 L
+with offsets up to 3 L, 1e-15 relative); nothing is tabulated or interpolated in time.
 
 What makes it fast is the memory layout. The school is computed in a
 **vertex-major** buffer ``(V, n, 3)`` (all fish's copies of vertex 0, then of
@@ -17,9 +17,17 @@ vertex 1, ...), where the fish and the coordinates form one contiguous axis of
 
 * body: per grid row, one ``(ncol, 4) @ (4, 3n)`` product of the row's rest offsets
   (axial, lateral, normal, 1) with every fish's rotated-and-scaled frame of the row;
-* fins: one real FFT over all fins' boundary curves of all fish, one product per
-  frequency bin with the solver's (real) transfer table, and one inverse real FFT
-  that writes the fin grids straight into the buffer.
+* fins, one fin at a time for all fish: the real DFT of its four boundary curves as
+  one ``(K, K) @ (K, 3n)`` product, one product per frequency row with the fin
+  solver's (real) transfer table (the order-4 curve rule folded in, as
+  ``swim._solve_batch``), and the inverse real DFT as one ``(K, K) @ (K, 3n)``
+  product per grid row that writes the fin grid straight into the buffer.
+
+Cost (2-core machine, 100 trout with 5 fins at 41 x 41, 1.6 M vertices): about 22 ms
+per school frame with a reused ``out`` buffer, against about 90 ms for
+``FishRig.frames`` at the 100 fish times (``benchmarks/bench_swim.py``). The time goes
+to the spine state (about 6 ms, :meth:`pdeanim.motion.spine.SpineDeformer.state`), the fins (about 8 ms) and
+the body (about 3 ms), the rest to gathers and transposes of the midline.
 
 :meth:`School.frame` returns the ``(n, V, 3)`` transposed view of that buffer
 (``X[f]`` is fish ``f``, a strided ``(V, 3)`` view). ``np.ascontiguousarray``
