@@ -69,3 +69,14 @@ def test_bad_curve_file_on_the_command_line(tmp_path):
     bad.write_text('{"curves": [[[0, 0, 0], [1, 1]]]}')
     r = pdeanim("surface", bad, "-o", tmp_path / "x.obj")
     assert r.returncode == 2 and "bad.json" in r.stderr and "'curves'" in r.stderr
+
+
+def test_unwritable_outputs_are_clear_errors(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    folder = tmp_path / "x.glb"
+    folder.mkdir()
+    for out, message in [(blocker / "a.glb", "cannot create its folder"), (folder, "is a folder")]:
+        r = pdeanim("surface", "builtin:example", "-o", out, "--force")
+        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "x.glb"]  # nothing half-written left behind

@@ -29,10 +29,22 @@ def check_writable(path, force: bool = False) -> Path:
     path = Path(path)
     if path.exists() and not force:
         raise PdeanimError(f"{path}: already exists; pass --force (force=True) to overwrite it")
+    if path.is_dir():
+        raise PdeanimError(f"{path}: is a folder; give a file name for this output")
     parent = path.parent if str(path.parent) else Path(".")
-    if not parent.exists():
+    try:
         parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PdeanimError(f"{path}: cannot create its folder {parent} ({exc.strerror})") from None
     return path
+
+
+def _mkstemp(path: Path, **kw):
+    """mkstemp beside ``path``, with an error that names the output rather than the temporary file."""
+    try:
+        return tempfile.mkstemp(dir=path.parent, **kw)
+    except OSError as exc:
+        raise PdeanimError(f"{path}: cannot write in {path.parent} ({exc.strerror})") from None
 
 
 @contextlib.contextmanager
@@ -43,7 +55,7 @@ def atomic_path(path, force: bool = False):
     extension still works; it is renamed to ``path`` on success.
     """
     path = check_writable(path, force)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+    fd, tmp = _mkstemp(path, prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}")
     os.close(fd)
     try:
         yield Path(tmp)
@@ -79,8 +91,11 @@ def atomic_directory(path, force: bool = False):
     path = Path(path)
     if path.exists() and not force:
         raise PdeanimError(f"{path}: already exists; pass --force (force=True) to overwrite it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    except OSError as exc:
+        raise PdeanimError(f"{path}: cannot write in {path.parent} ({exc.strerror})") from None
     try:
         yield tmp
         os.chmod(tmp, _umask_mode(directory=True))

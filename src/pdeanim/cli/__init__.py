@@ -69,6 +69,10 @@ def main(argv=None) -> int:
     except PdeanimError as exc:
         print(f"pdeanim {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # unwritable folder, disk full, a file where a folder should be, ...
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"pdeanim {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"pdeanim {args.command}: interrupted; no partial output was left", file=sys.stderr)
         return 130
