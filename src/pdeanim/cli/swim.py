@@ -159,7 +159,7 @@ def _mesh_swim(args, options):
         # the mesh keeps its own units; --length rescales them so the fitted body is that long
         factor = args.length / float(anim.fit.report.get("length", 1.0) or 1.0) if isinstance(anim.fit.report, dict) else 1.0
         anim = anim.scaled(factor)
-    written = write_animation(args.output, anim, force=args.force)
+    written = write_animation(args.output, anim, force=args.force, protect=(args.mesh,))
     written += _figures(args, anim, "lateral", what=f" motion on {Path(args.mesh).name}")
     m = anim.metadata["metrics"]
     if args.report:

@@ -299,7 +299,8 @@ def run(args) -> int:
               f"clip jumps back by that much at the seam; pass --in-place for a loop that stays in place "
               f"(treadmill frame)", file=sys.stderr)
     written += write_animation(args.output, out_anim, force=args.force,
-                               extras=extras if kind in (".glb", ".gltf") else None)
+                               extras=extras if kind in (".glb", ".gltf") else None,
+                               protect=[p for p in (args.mesh, args.body, args.bvh) if p and p != "mannequin"])
     if args.mesh and kind == ".glb":
         written += write_skinned_companion(args.output, out_anim, body, cyc, binding, tverts, args)
     if args.filmstrip or args.preview:

@@ -54,7 +54,7 @@ def output_kind(path) -> str:
     raise PdeanimError(f"{text}: unknown output format {suffix!r}; valid: {_valid_list()}")
 
 
-def write_animation(path, animation, force: bool = False, extras: dict | None = None) -> list[Path]:
+def write_animation(path, animation, force: bool = False, extras: dict | None = None, protect=()) -> list[Path]:
     """Write ``animation`` in the format named by ``path``'s extension.
 
     Parameters
@@ -69,6 +69,9 @@ def write_animation(path, animation, force: bool = False, extras: dict | None = 
     extras : dict, optional
         glTF only: JSON-able entries added to ``scenes[0].extras`` (beside ``"pdeanim"``).
         The other formats ignore it (their metadata comes from ``animation.metadata``).
+    protect : iterable of paths
+        Inputs that no output may replace, even with ``force`` (a point cache's
+        frame-0 ``.obj`` beside ``fish.pc2`` would otherwise overwrite ``fish.obj``).
 
     Returns
     -------
@@ -86,6 +89,10 @@ def write_animation(path, animation, force: bool = False, extras: dict | None = 
         from .pointcache import write_mdd, write_pc2
 
         obj_path = path.with_suffix(".obj")
+        for p in protect or ():
+            if Path(p).exists() and obj_path.exists() and obj_path.resolve() == Path(p).resolve():
+                raise PdeanimError(f"{path}: its frame-0 mesh {obj_path.name} would replace the input {p}; "
+                                   f"name the output differently (e.g. {path.stem}_anim{kind})")
         if not force:
             for p in (path, obj_path):
                 if p.exists():
