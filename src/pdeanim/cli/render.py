@@ -119,7 +119,9 @@ def run(args) -> int:
 
         frames = args.frames
         if frames is None:  # the paper's frames of its 24-frame cycle, at the same phases of this one
-            frames = tuple(max(1, int(k * anim.n_frames / 24 + 0.5)) for k in (1, 6, 12, 18, 24))
+            from ..render.plots import paper_frames
+
+            frames = paper_frames(anim.n_frames)
             frames = tuple(dict.fromkeys(frames))  # short cycles: no repeats
         filmstrip(anim, out, frames=frames, view=args.view, force=args.force, backend=args.backend,
                   spine=not args.no_spine, width=min(args.width, 400), height=min(args.height, 300),

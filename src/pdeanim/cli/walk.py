@@ -188,7 +188,7 @@ def transfer_to_mesh(anim, body, target_path, quiet=True):
     from ..extract.load import load_mesh
     from ..transfer import bind_closest
 
-    tgt = load_mesh(target_path, check=False)
+    tgt = load_mesh(target_path)  # empty meshes and NaN coordinates are clear errors
     verts = np.asarray(tgt.vertices, float)
     faces = np.asarray(tgt.faces, np.int64)
     units = "m"
@@ -307,9 +307,7 @@ def run(args) -> int:
         from ..render import filmstrip, render_animation
 
         if args.filmstrip:
-            F = out_anim.n_frames
-            idx = (1, 6, 12, 18, 24) if F > 24 else tuple(int(round(x)) for x in np.linspace(0, F - 1, 5))
-            filmstrip(out_anim, args.filmstrip, frames=idx, view="side", force=args.force)
+            filmstrip(out_anim, args.filmstrip, view="side", force=args.force)  # the paper's phases of the cycle
             written.append(Path(args.filmstrip))
         if args.preview:
             render_animation(out_anim, args.preview, force=args.force, view="three_quarter")

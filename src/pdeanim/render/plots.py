@@ -19,7 +19,7 @@ import numpy as np
 from .._fileio import atomic_path, check_writable
 from ..errors import PdeanimError
 
-__all__ = ["plot_spine_cycle", "filmstrip", "filmstrip_indices", "surface_picture", "side_by_side"]
+__all__ = ["plot_spine_cycle", "filmstrip", "filmstrip_indices", "paper_frames", "surface_picture", "side_by_side"]
 
 _AXIS = "xyz"
 
@@ -123,6 +123,16 @@ def plot_spine_cycle(spines, path, axis_along=2, axis_lateral=0, force=False, bo
 # --------------------------------------------------------------------------- Figs. 13-15
 
 
+def paper_frames(n_frames: int) -> tuple:
+    """The paper's filmstrip frames 1, 6, 12, 18, 24 of its 24-frame cycle, at the same phases of an
+    ``n_frames`` cycle (48 frames: 2, 12, 24, 36, 48).
+
+    >>> paper_frames(24), paper_frames(48)
+    ((1, 6, 12, 18, 24), (2, 12, 24, 36, 48))
+    """
+    return tuple(max(1, int(k * n_frames / 24 + 0.5)) for k in (1, 6, 12, 18, 24))
+
+
 def filmstrip_indices(numbers, n_frames):
     """Map the paper's frame numbers to stored frame indices.
 
@@ -149,7 +159,7 @@ def filmstrip_indices(numbers, n_frames):
     return out
 
 
-def filmstrip(animation, path, frames=(1, 6, 12, 18, 24), view="three_quarter", force=False, width=320, height=240,
+def filmstrip(animation, path, frames=None, view="three_quarter", force=False, width=320, height=240,
               backend="numpy", spine=False, supersample=2, title=None, **render_kw):
     """Rendered frames of a cycle side by side with their numbers (the paper's Figs. 13-15).
 
@@ -161,7 +171,8 @@ def filmstrip(animation, path, frames=(1, 6, 12, 18, 24), view="three_quarter", 
     frames : sequence of int
         Frame numbers as the paper counts them: frame ``k`` is the pose at
         ``t = kT/F``; frame ``F`` is the closing frame (= frame 0) and numbers
-        beyond ``F`` wrap (the title says so).
+        beyond ``F`` wrap (the title says so). Default :func:`paper_frames`:
+        the paper's 1, 6, 12, 18, 24 at the same phases of this cycle.
     view : {"side", "top", "three_quarter"}
         One camera frames the whole cycle, so the panels are comparable.
     force : bool
@@ -176,11 +187,11 @@ def filmstrip(animation, path, frames=(1, 6, 12, 18, 24), view="three_quarter", 
     """
     from .video import animation_camera, render_frames
 
-    frames = tuple(frames)
+    F = animation.n_frames
+    frames = paper_frames(F) if frames is None else tuple(frames)
     if not frames:
         raise PdeanimError("filmstrip: give at least one frame number")
     _check_png(path, force)
-    F = animation.n_frames
     picks = filmstrip_indices(frames, F)
     cam = animation_camera(animation, view, width, height)
     images = list(render_frames(animation, [i for _, i, _ in picks], width, height, view, backend, spine,
