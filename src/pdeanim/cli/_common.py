@@ -39,3 +39,23 @@ def positive_int(text: str) -> int:
 
 def add_force(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+
+
+def precheck(path, force: bool, suffixes, what: str) -> None:
+    """Refuse a side output (picture, plot, preview) before any work is done.
+
+    Checks the extension against ``suffixes`` and, without ``force``, that the file
+    does not exist yet — so a bad ``--filmstrip x.jpg`` never leaves the main output
+    written and the picture missing.
+    """
+    if not path:
+        return
+    from pathlib import Path
+
+    from ..errors import PdeanimError
+
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise PdeanimError(f"{what} {path}: use one of {', '.join(suffixes)}")
+    if p.exists() and not force:
+        raise PdeanimError(f"{path}: already exists; pass --force to overwrite it")

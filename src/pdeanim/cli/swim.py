@@ -241,6 +241,10 @@ def run(args) -> int:
     from ..motion.swim import swim_cycle
 
     output_kind(args.output)  # an unknown extension fails before any work
+    from ._common import precheck
+
+    precheck(args.plot, args.force, (".png",), "--plot")
+    precheck(args.filmstrip, args.force, (".png",), "--filmstrip")
     options = _options(args)
     if args.mesh:
         return _mesh_swim(args, options)

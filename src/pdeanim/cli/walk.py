@@ -262,6 +262,12 @@ def run(args) -> int:
     from ..motion.human_body import walk_animation
 
     output_kind(args.output)  # an unknown extension fails before any work
+    from ._common import precheck
+
+    precheck(args.filmstrip, args.force, (".png",), "--filmstrip")
+    precheck(args.preview, args.force, (".mp4", ".gif"), "--preview")
+    if args.bvh and args.gait != "walk":
+        raise PdeanimError(f"--gait {args.gait} and --bvh {args.bvh}: the motion comes from the clip; give one of them")
     t0 = time.perf_counter()
     if args.bvh and not Path(args.bvh).exists():
         raise PdeanimError(f"--bvh {args.bvh}: no such file")
