@@ -71,9 +71,7 @@ def run(args) -> int:
     from ..pde.mesh import write_mesh
 
     from ._common import precheck
-    from ..pde.mesh import MESH_FORMATS
 
-    precheck(args.output, args.force, tuple(MESH_FORMATS), "-o")
     precheck(args.picture, args.force, (".png",), "--picture")
     cs = apply_overrides(load_curve_set(args.curves), args)
     t0 = time.perf_counter()
