@@ -716,6 +716,17 @@ def _runs_clean(flags, min_len=3, max_gap=2):
     return f
 
 
+def _hinge_side(skeleton, mid):
+    """(3,) rest direction, perpendicular to the upper bone and the hinge axis, that joint
+    ``mid`` (a knee) moves to when it flexes: in the upper bone's frame, so ``G_upper @ side``
+    is where that bone's own pose sends the knee, defined even for a straight leg."""
+    d1 = skeleton.offsets[mid] / np.linalg.norm(skeleton.offsets[mid])
+    h = np.asarray(skeleton.limits[skeleton.names[mid]].axis, float)
+    h = h - np.dot(h, d1) * d1
+    h /= np.linalg.norm(h)
+    return np.cross(h, -d1)
+
+
 class PlantedCycle:
     """A motion-capture cycle with its feet planted: no sliding and no floating during contact.
 
@@ -725,8 +736,10 @@ class PlantedCycle:
     lower sole joint stays where it was at the middle of the contact and sits on
     y = 0; the correction eases in and out over ``ease`` frames either side and
     is a periodic cubic spline in time, so the cycle stays seamless in pose and
-    velocity. The legs are re-solved with two-bone IK (knee towards its
-    original side, foot orientation kept).
+    velocity. The legs are re-solved with two-bone IK (knee in the mocap thigh's
+    own hinge plane, so the swivel follows the capture; foot orientation kept).
+    :meth:`fk` and :meth:`positions` give the planted joints, the ones the
+    surface is skinned with.
     """
 
     def __init__(self, cycle, body, height=0.04, speed=0.6, ease=4, drop_percentile=50.0):
@@ -888,29 +901,42 @@ class PlantedCycle:
         sk = self.skeleton
         ix = sk.index
         R = np.array(e["rotations"], float)
-        root = np.asarray(e["root_translation"], float) - [0.0, self._drop, 0.0]
-        G = sk.fk(R, root)
+        root0 = np.asarray(e["root_translation"], float) - [0.0, self._drop, 0.0]
+        G = sk.fk(R, root0)
         tau = np.mod(t, self.period)
         targets = self._targets(t, G)
+        root = root0
         if self._reach_drop is not None:
-            root = root - np.outer(self._reach_drop(tau), [0.0, 1.0, 0.0])
+            root = root0 - np.outer(self._reach_drop(tau), [0.0, 1.0, 0.0])
         for s in ("l", "r"):
-            hip, knee, ankle = (G[:, ix(f"{s}_{n}"), :3, 3] for n in ("thigh", "shin", "foot"))
-            target = targets[s]
-            axis = ankle - hip
-            axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-            off = knee - hip
-            bend = off - np.sum(off * axis, axis=1, keepdims=True) * axis
-            # a little of the pelvis' forward axis keeps the pole well defined when the leg is straight
-            bend = bend + 0.02 * G[:, ix("hips"), :3, 2]
-            pole = knee + bend / np.maximum(np.linalg.norm(bend, axis=1, keepdims=True), 1e-9) * 0.5
-            R = solve_limb(sk, R, root, IKHandle(f"{s}_foot", target, pole=pole,
+            jt = ix(f"{s}_thigh")
+            # the knee bends towards the side the mocap thigh itself flexes to (G_thigh @ side,
+            # its hinge plane), so the swivel is the mocap's own and continuous. Not towards the
+            # knee's offset from the hip-ankle line: that offset vanishes and turns round where
+            # the mocap knee is straight or slightly hyperextended (CMU 12_03, right leg, 5
+            # frames), which swivelled the planted leg by ~77 degrees and back
+            toward = np.einsum("fab,b->fa", G[:, jt, :3, :3], _hinge_side(sk, ix(f"{s}_shin")))
+            pole = G[:, jt, :3, 3] + (root - root0) + toward
+            R = solve_limb(sk, R, root, IKHandle(f"{s}_foot", targets[s], pole=pole,
                                                  orientation=G[:, ix(f"{s}_foot"), :3, :3]))
         return {"rotations": R, "root_translation": root}
 
     def evaluate(self, times):
+        """Planted pose at ``times (n,)`` s: ``rotations (n, J, 3, 3)``, ``root_translation (n, 3)``."""
         t = np.atleast_1d(np.asarray(times, float))
         return self._solve(t, self._cycle.evaluate(t))
+
+    def fk(self, times=None) -> np.ndarray:
+        """(N, J, 4, 4) global joint transforms of the planted pose, at the stored frames (or at
+        ``times``): the joints the surface is skinned with, not the unplanted cycle's."""
+        if times is None:
+            return self.skeleton.fk(self.rotations, self.root_translation)
+        e = self.evaluate(times)
+        return self.skeleton.fk(e["rotations"], e["root_translation"])
+
+    def positions(self, times=None) -> np.ndarray:
+        """(N, J, 3) planted joint positions at the stored frames (or at ``times``), metres."""
+        return self.fk(times)[..., :3, 3]
 
     def treadmill_velocity(self):
         return self._tv
