@@ -931,7 +931,14 @@ def swim_mesh(mesh_path, species: str, options: SwimOptions | None = None, progr
     metrics["time_per_frame_s"] = elapsed / len(X)
     snout = fit.alignment.to_mesh(np.zeros((1, 3)))[0]
     speed = rig.nominal_speed
-    metrics["from_vertices"] = frames_report(frames, rig.plan.fps, speed=speed if speed > 0 else None, head=snout)
+    # measured on the vertices the faces use (a stray unreferenced vertex says nothing about the swim), and a
+    # report that cannot be made must not cost the user the animation
+    used = np.unique(np.asarray(fit.mesh.faces))
+    try:
+        metrics["from_vertices"] = frames_report(frames[:, used], rig.plan.fps, speed=speed if speed > 0 else None,
+                                                 head=snout)
+    except PdeanimError as exc:
+        metrics["from_vertices"] = {"error": str(exc)}
     for key in ("envelope", "envelope_xi"):
         metrics["from_vertices"].pop(key, None)
     d = binding.distance
