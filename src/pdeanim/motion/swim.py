@@ -42,11 +42,9 @@ from fractions import Fraction
 import numpy as np
 
 from ..errors import PdeanimError
+from ..shapes.fish import SPECIES, check_species  # the species list and its check live with the shapes
 
 TWO_PI = 2.0 * np.pi
-
-#: Species in the order they are listed, with the paper's name for each mode.
-SPECIES = ("eel", "trout", "tropical", "shark", "dolphin")
 
 #: Swimming mode and bending plane of each built-in species.
 MODES = {
@@ -317,12 +315,6 @@ PUBLISHED_RANGES = {
     "dolphin": {"tail_amplitude": (0.10, 0.17), "wavelength": (0.8, 1.3), "strouhal": (0.2, 0.4),
                 "source": "Kramer, Sheehan & Fish 2024 (fluke p-p 0.2-0.34 L); Taylor et al. 2003"},
 }
-
-
-def check_species(name: str) -> str:
-    if name not in SPECIES:
-        raise PdeanimError(f"species {name!r} is unknown; valid species: {', '.join(SPECIES)}")
-    return name
 
 
 def paper_model(species: str, spine_length: float = 1.0, **overrides) -> PaperModel:
