@@ -327,6 +327,8 @@ def test_view_run_never_opens_a_browser_in_ci(tmp_path, monkeypatch, capsys):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(S.ViewerServer, "serve_forever", interrupted)
+    for var in view._CI_VARS:  # the CI this test itself runs under sets some of these
+        monkeypatch.delenv(var, raising=False)
     monkeypatch.setenv("GITHUB_ACTIONS", "true")
     assert main(["view", str(glb)]) == 0
     assert opened == [] and "not opening a browser ($GITHUB_ACTIONS" in capsys.readouterr().out
