@@ -40,8 +40,15 @@ def _available():
         yield name, help_text, module
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (plus where to look), exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pdeanim",
         description="Bloor-Wilson PDE surfaces and seamless cyclic animation "
         "(González Castro, Athanasopoulos & Ugail 2010).",

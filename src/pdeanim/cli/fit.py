@@ -49,6 +49,8 @@ def run(args) -> int:
     out = Path(args.output)
     if out.suffix.lower() != ".json":
         raise PdeanimError(f"-o {out}: the curve set is a .json file; give a name ending in .json")
+    if args.picture and Path(args.picture).suffix.lower() != ".png":
+        raise PdeanimError(f"--picture {args.picture}: the picture is written as PNG; give a name ending in .png")
     for p in (args.output, args.report, args.picture):
         if p is not None:
             check_writable(p, args.force)

@@ -160,7 +160,7 @@ def _mesh_swim(args, options):
         factor = args.length / float(anim.fit.report.get("length", 1.0) or 1.0) if isinstance(anim.fit.report, dict) else 1.0
         anim = anim.scaled(factor)
     written = write_animation(args.output, anim, force=args.force, protect=(args.mesh,))
-    written += _figures(args, anim, "lateral", what=f" motion on {Path(args.mesh).name}")
+    written += _figures(args, anim, anim.rig.plane, what=f" motion on {Path(args.mesh).name}")
     m = anim.metadata["metrics"]
     if args.report:
         from ..metrics.swim import format_report
@@ -245,6 +245,8 @@ def run(args) -> int:
 
     precheck(args.plot, args.force, (".png",), "--plot")
     precheck(args.filmstrip, args.force, (".png",), "--filmstrip")
+    if args.frames < 3:
+        raise PdeanimError(f"--frames {args.frames}: a cycle needs at least 3 frames to show its motion (24 by default)")
     options = _options(args)
     if args.mesh:
         return _mesh_swim(args, options)
