@@ -525,22 +525,143 @@ def overlaps(source_vertices, target_vertices, alignment=None, tol=0.15) -> bool
     return bool(np.linalg.norm(s.min(0) - t.min(0)) < tol * diag and np.linalg.norm(s.max(0) - t.max(0)) < tol * diag)
 
 
-def auto_alignment(source_vertices, source_faces, target_vertices, target_faces, flip=None, candidates=()):
+#: Built-in fish of ``pdeanim swim --species`` (their animations are in the model frame).
+FISH_SPECIES = ("eel", "trout", "tropical", "shark", "dolphin")
+
+
+def source_model_alignment(metadata):
+    """The map from an animation's coordinates to the fish model frame, when its metadata fixes it.
+
+    * A pdeanim fish animation in the model frame (``pdeanim swim --species``:
+      generator 'pdeanim swim', units 'model', or a built-in species in model
+      units or metres): the frame is known — snout at the origin, body along
+      −Z, dorsal +Y, lateral X — and the body is ``metadata['scale']`` long
+      (1 model unit, or the metres of ``--length``). Returns a pure scaling
+      with ``info['mode'] = 'model frame'``.
+    * An animation of a user's mesh (``pdeanim swim --mesh``: frames in the
+      mesh's own coordinates) with the fit's alignment recorded: that alignment
+      (mesh -> model frame), ``info['mode'] = 'recorded fit'``.
+    * Anything else (humans, foreign files, no metadata): None.
+
+    Parameters
+    ----------
+    metadata : dict
+
+    Returns
+    -------
+    Alignment (animation coordinates -> model frame, L = 1) or None
+    """
+    m = metadata if isinstance(metadata, dict) else {}
+    gen = str(m.get("generator", ""))
+    units = str(m.get("units", ""))
+    params = m.get("parameters") if isinstance(m.get("parameters"), dict) else {}
+    species = params.get("species")
+    if gen.startswith("pdeanim swim --mesh") or units.startswith("mesh"):
+        rec = m.get("alignment")
+        if isinstance(rec, dict) and "rotation" in rec:
+            try:
+                al = Alignment.from_dict(rec)
+            except PdeanimError:
+                return None
+            try:
+                k = float(m.get("scale", 1.0))  # swim --mesh --length scales the frames, not the record
+            except (TypeError, ValueError):
+                return None
+            if np.allclose(al.rotation @ al.rotation.T, np.eye(3), atol=1e-6) and al.scale > 0 and k > 0:
+                return Alignment(al.rotation, al.origin * k, al.scale / k, {"mode": "recorded fit", "fit": al.info})
+        return None
+    builtin = species in FISH_SPECIES
+    model = units == "model" and (builtin or gen == "pdeanim swim" or not gen)
+    metres = units == "m" and builtin and m.get("body_length_m") is not None
+    if not (model or metres or (builtin and gen == "pdeanim swim" and not units)):
+        return None
+    try:
+        L = float(m.get("scale", m.get("body_length_m", 1.0) if metres else 1.0))
+    except (TypeError, ValueError):
+        return None
+    if not (np.isfinite(L) and L > 0):
+        return None
+    return Alignment(np.eye(3), np.zeros(3), 1.0 / L,
+                     {"mode": "model frame", "length": L, "species": species, "units": units or "model"})
+
+
+def _plausible_model_frame(source_vertices, source_alignment) -> bool:
+    """Whether a rest pose mapped by ``source_alignment`` looks like a fish in the model frame.
+
+    Guards metadata that claims the model frame for geometry that is not in it:
+    the body must run along Z over about [−1, 0] and be longest along Z.
+    """
+    q = source_alignment.to_model(np.asarray(source_vertices, float))
+    lo, hi = q.min(0), q.max(0)
+    ext = hi - lo
+    return bool(0.8 < ext[2] < 1.25 and lo[2] > -1.25 and hi[2] < 0.25 and ext[2] > 1.5 * max(ext[0], ext[1]))
+
+
+def mesh_model_alignment(vertices, faces, flip=None) -> Alignment:
+    """A mesh's alignment to the fish model frame, exactly as ``pdeanim fit`` makes it.
+
+    The mesh is welded, its largest connected part (the body) is put in the
+    frame of :func:`pdeanim.extract.sections.compute_alignment`: principal
+    axes snapped to file axes, head at the thicker end, dorsal by the second
+    principal axis (file +Y, or +Z for a Y-long body, when the cross-section
+    is round), snout level at z = 0, length 1.
+
+    Parameters
+    ----------
+    vertices : (V, 3), faces : (nF, 3)
+    flip : bool, optional   see :func:`compute_alignment`
+
+    Returns
+    -------
+    Alignment (mesh coordinates -> model frame)
+    """
+    from .extract.load import weld
+    from .extract.sections import compute_alignment
+
+    W = weld(np.asarray(vertices, float), np.asarray(faces, dtype=np.int64))
+    bf = W.faces[W.face_part == 0]
+    used = np.unique(bf)
+    remap = np.full(len(W.vertices), -1)
+    remap[used] = np.arange(len(used))
+    return compute_alignment(W.vertices[used], remap[bf], flip=flip)
+
+
+def auto_alignment(source_vertices, source_faces, target_vertices, target_faces, flip=None, candidates=(),
+                   source_alignment=None):
     """An alignment taking the target mesh onto the source's rest surface.
 
     The first of ``candidates`` (e.g. an alignment recorded by ``pdeanim
-    fit``) under which the two meshes overlap (:func:`overlaps`) is used, then
-    the identity if they already overlap; otherwise both are put in the model
-    frame of :func:`pdeanim.extract.sections.compute_alignment` (principal
-    axes, head by thickness, length 1) and composed.
+    fit``) under which the two meshes overlap (:func:`overlaps`) is used.
+    Then:
+
+    * when ``source_alignment`` says the source is a fish in the model frame
+      (``info['mode'] == 'model frame'``, see :func:`source_model_alignment`),
+      only the target is aligned, by :func:`mesh_model_alignment` (what
+      ``pdeanim fit`` does), and scaled to the source's body length. The source
+      is never put through principal axes: a swimming fish's frame 0 is bent
+      and its cross-section may be wider than high, so its second principal
+      axis can be the lateral X and would be taken for dorsal;
+    * otherwise the identity, if the meshes already overlap;
+    * otherwise both are put in the model frame (the source by
+      ``source_alignment`` when given, e.g. the fit recorded by ``pdeanim swim
+      --mesh``, else by principal axes) and composed.
+
+    Parameters
+    ----------
+    source_vertices : (Vs, 3), source_faces : (nF, 3)
+        The source at rest (its straight rest pose when there is one).
+    target_vertices : (Vt, 3), target_faces : (nFt, 3)
+    flip : bool, optional
+        The target's head end (see :func:`compute_alignment`); when set, the
+        candidates and the identity are not tried.
+    candidates : sequence of Alignment or None
+    source_alignment : Alignment, optional
+        Source coordinates -> model frame, from :func:`source_model_alignment`.
 
     Returns
     -------
     Alignment (target -> source coordinates), with ``info['mode']``.
     """
-    from .extract.load import weld
-    from .extract.sections import compute_alignment
-
     s = np.asarray(source_vertices, float)
     t = np.asarray(target_vertices, float)
     if flip is None:
@@ -548,23 +669,29 @@ def auto_alignment(source_vertices, source_faces, target_vertices, target_faces,
             if cand is not None and overlaps(s, t, cand):
                 cand.info["mode"] = cand.info.get("mode", "recorded alignment")
                 return cand
-        if overlaps(s, t):
-            al = Alignment.identity()
-            al.info["mode"] = "identity (meshes already overlap)"
-            return al
-
-    def body_frame(v, f, flp):
-        W = weld(v, f)
-        bf = W.faces[W.face_part == 0]
-        used = np.unique(bf)
-        remap = np.full(len(W.vertices), -1)
-        remap[used] = np.arange(len(used))
-        return compute_alignment(W.vertices[used], remap[bf], flip=flp)
-
-    a_s = body_frame(s, source_faces, None)
-    a_t = body_frame(t, target_faces, flip)
+    model = source_alignment is not None and source_alignment.info.get("mode") == "model frame"
+    if model and not _plausible_model_frame(s, source_alignment):
+        model = False
+        source_alignment = None
+    if model:
+        a_t = mesh_model_alignment(t, target_faces, flip)
+        al = a_t.then(inverse_alignment(source_alignment))
+        al.info = {"mode": "model frame (target aligned as pdeanim fit does; source frame known)",
+                   "source": source_alignment.info, "target": a_t.info}
+        return al
+    if flip is None and overlaps(s, t):
+        al = Alignment.identity()
+        al.info["mode"] = "identity (meshes already overlap)"
+        return al
+    if source_alignment is not None:
+        a_s = source_alignment
+        mode = "recorded source fit + target principal axes"
+    else:
+        a_s = mesh_model_alignment(s, source_faces, None)
+        mode = "principal axes"
+    a_t = mesh_model_alignment(t, target_faces, flip)
     al = a_t.then(inverse_alignment(a_s))
-    al.info = {"mode": "principal axes", "source": a_s.info, "target": a_t.info}
+    al.info = {"mode": mode, "source": a_s.info, "target": a_t.info}
     return al
 
 
@@ -581,7 +708,10 @@ def transfer_animation(animation, target_vertices, target_faces, method="closest
     method : 'closest' (default) or 'nearest'
     alignment : Alignment or 'auto', optional
         Target coordinates -> animation coordinates. None = identity; 'auto'
-        = :func:`auto_alignment`.
+        = :func:`auto_alignment` on the rest pose, with the source's frame from
+        its metadata (:func:`source_model_alignment`): an animation of a
+        built-in species is known to be in the model frame, so only the target
+        is aligned.
     axial_weight : float
         Weight of distances along the animation's Z axis when binding (1 =
         Euclidean; :data:`FISH_AXIAL_WEIGHT` for fish in the model frame).
@@ -616,13 +746,14 @@ def transfer_animation(animation, target_vertices, target_faces, method="closest
     tv = np.asarray(target_vertices, dtype=float)
     tf = np.asarray(target_faces, dtype=np.int64)
     if binding is None:
-        if isinstance(alignment, str):
-            if alignment != "auto":
-                raise PdeanimError(f"unknown alignment {alignment!r}; use 'auto', None or an Alignment")
-            alignment = auto_alignment(animation.frames[0], animation.faces, tv, tf)
+        if isinstance(alignment, str) and alignment != "auto":
+            raise PdeanimError(f"unknown alignment {alignment!r}; use 'auto', None or an Alignment")
         bind_pose = animation.frames[0] if rest is None else np.asarray(rest, dtype=float)
         if bind_pose.shape != animation.frames[0].shape:
             raise PdeanimError(f"rest pose must have shape {animation.frames[0].shape}, got {bind_pose.shape}")
+        if isinstance(alignment, str):
+            alignment = auto_alignment(bind_pose, animation.faces, tv, tf,
+                                       source_alignment=source_model_alignment(animation.metadata))
         binding = bind(method, bind_pose, animation.faces, tv, alignment, axial_weight,
                        target_faces=tf, far=far)
     if relative_to not in ("frame0", "rest"):

@@ -6,12 +6,14 @@ from ._common import add_force
 
 DESCRIPTION = """\
 Carry a pdeanim animation (.npz written by pdeanim swim/walk) onto another mesh.
-The target is bound once, at rest, to the animation's first frame: 'closest'
-(default) takes the exact closest point on the triangulated source surface with
+The target is bound once, at rest, to the animation's rest pose (the straight
+fish pdeanim swim stores in the .npz, else the first frame): 'closest' (default) takes the exact closest point on the triangulated source surface with
 barycentric weights; 'nearest' is the paper's map to the nearest source grid
 point. Every frame then adds the source's displacement at the bound points to
 the target's vertices, so the output keeps the target's vertices (count and
 order of the file's v lines) and faces, and frame 0 is the target mesh exactly.
+An animation of a built-in species is in the model frame (+Y dorsal, body along -Z,
+L = 1), so only the target is aligned, as pdeanim fit aligns it, whatever its axes.
 The output format follows the suffix of -o (.glb, .pc2, .usda/.usdc, .npz, or a
 folder for an OBJ sequence)."""
 
@@ -25,8 +27,10 @@ def add_parser(sub, name, help_text):
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output animation file or folder")
     p.add_argument("--method", default="closest", help="closest (default) or nearest")
     p.add_argument("--align", default="auto",
-                   help="auto (default: the fit's alignment recorded in the animation, else identity when the "
-                        "meshes overlap, else principal axes), none (same coordinates), principal")
+                   help="auto (default: the fit's alignment recorded in the animation; else, for an animation of "
+                        "a built-in species (model frame: +Y dorsal, body along -Z, L = 1), the target aligned as "
+                        "pdeanim fit does; else identity when the meshes overlap, else principal axes), none (same "
+                        "coordinates), principal")
     p.add_argument("--axial-weight", type=float, default=None,
                    help="weight of distances along the body axis when binding (default: 8 when the target is "
                         "aligned into a fish's model frame, 1 when the meshes share coordinates)")
@@ -69,7 +73,8 @@ def run(args) -> int:
     from ..extract.load import load_mesh
     from ..extract.sections import Alignment
     from ..io.npz import load_animation
-    from ..transfer import FISH_AXIAL_WEIGHT, FISH_FAR, METHODS, auto_alignment, transfer_animation
+    from ..transfer import (FISH_AXIAL_WEIGHT, FISH_FAR, METHODS, auto_alignment, source_model_alignment,
+                            transfer_animation)
 
     if args.method not in METHODS:
         raise PdeanimError(f"--method {args.method!r} is unknown; valid methods: {', '.join(METHODS)}")
@@ -89,22 +94,31 @@ def run(args) -> int:
         raise PdeanimError(f"{args.animation}: --relative-to rest needs the rest pose ('rest_vertices', written by "
                            "pdeanim swim -o FILE.npz); this file has none, so use --relative-to frame0")
     mesh = load_mesh(args.target)
+    # a built-in species' animation is in the model frame (+Y dorsal, -Z tail, L = scale): only the target
+    # is aligned; principal axes of its bent frame 0 could take the lateral X for dorsal
+    src_al = source_model_alignment(anim.metadata)
+    # the straight rest pose (swim writes it) rather than the bent frame 0, for alignment and binding
+    src_rest = anim.frames[0] if rest is None else rest
     if args.align == "none":
         al = Alignment.identity()
     elif args.align == "principal" or args.flip:
-        al = auto_alignment(anim.frames[0], anim.faces, mesh.vertices, mesh.faces, flip=True if args.flip else False)
+        al = auto_alignment(src_rest, anim.faces, mesh.vertices, mesh.faces, flip=True if args.flip else False,
+                            source_alignment=src_al)
     else:
         rec = _recorded_alignment(anim.metadata, mesh.n_vertices)
         if rec is not None:
             rec.info["mode"] = "recorded by pdeanim fit"
         # the recorded one only if the animation is in that fit's model frame (it overlaps the aligned mesh)
-        al = auto_alignment(anim.frames[0], anim.faces, mesh.vertices, mesh.faces, candidates=(rec,))
+        al = auto_alignment(src_rest, anim.faces, mesh.vertices, mesh.faces, candidates=(rec,),
+                            source_alignment=src_al)
     print(f"transfer: alignment: {al.info.get('mode', al.info.get('axis_source'))}", file=sys.stderr)
     identity = np.allclose(al.rotation, np.eye(3)) and np.allclose(al.origin, 0) and al.scale == 1.0
-    w = args.axial_weight if args.axial_weight is not None else (1.0 if identity else FISH_AXIAL_WEIGHT)
+    model_frame = str(al.info.get("mode", "")).startswith("model frame")
+    w = args.axial_weight if args.axial_weight is not None else (
+        FISH_AXIAL_WEIGHT if model_frame or not identity else 1.0)
     if not (np.isfinite(w) and w > 0):
         raise PdeanimError(f"--axial-weight must be a positive number, got {w}")
-    fish = not identity
+    fish = model_frame or not identity
     res = transfer_animation(anim, mesh.vertices, mesh.faces, method=args.method, alignment=al, axial_weight=w,
                              far=FISH_FAR if fish else None, rest=rest, relative_to=args.relative_to)
     out_writer(args.output, res, args.force)
