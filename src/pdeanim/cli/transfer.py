@@ -72,6 +72,7 @@ def run(args) -> int:
     from ..errors import PdeanimError
     from ..extract.load import load_mesh
     from ..extract.sections import Alignment
+    from ..io import output_kind, write_animation
     from ..io.npz import load_animation
     from ..transfer import (FISH_AXIAL_WEIGHT, FISH_FAR, METHODS, auto_alignment, source_model_alignment,
                             transfer_animation)
@@ -80,7 +81,7 @@ def run(args) -> int:
         raise PdeanimError(f"--method {args.method!r} is unknown; valid methods: {', '.join(METHODS)}")
     if args.align not in ALIGN:
         raise PdeanimError(f"--align {args.align!r} is unknown; valid values: {', '.join(ALIGN)}")
-    out_writer = _writer(args.output)
+    output_kind(args.output)  # an unknown extension fails before any work
     check_writable(args.output, args.force)
     if args.quality:
         check_writable(args.quality, args.force)
@@ -121,7 +122,7 @@ def run(args) -> int:
     fish = model_frame or not identity
     res = transfer_animation(anim, mesh.vertices, mesh.faces, method=args.method, alignment=al, axial_weight=w,
                              far=FISH_FAR if fish else None, rest=rest, relative_to=args.relative_to)
-    out_writer(args.output, res, args.force)
+    write_animation(args.output, res, force=args.force, protect=(args.target, args.animation))
     what = "frame 0" if args.relative_to == "frame0" else "rest pose"
     print(f"{args.output}: {res.n_frames} frames of {res.n_vertices} vertices ({args.method}), "
           f"{what} = {args.target}")
@@ -135,23 +136,3 @@ def run(args) -> int:
         print(f"{args.quality}: flipped <= {s['flipped_max']}, stretch <= {s['stretch_max']:.3g}, "
               f"volume change <= {s['volume_change_max']}, jump <= {s['jump_max']:.3g}")
     return 0
-
-
-def _writer(path):
-    """The animation writer for ``path``: pdeanim.io.write_animation, or the .npz writer."""
-    from pathlib import Path
-
-    from ..errors import PdeanimError
-
-    try:
-        from ..io import write_animation
-
-        return write_animation
-    except ImportError:
-        pass
-    if Path(path).suffix.lower() == ".npz":
-        from ..io.npz import save_animation
-
-        return save_animation
-    raise PdeanimError(f"-o {path}: only .npz output is available in this build (the exporters of "
-                       "pdeanim.io.write_animation are missing)")
