@@ -31,3 +31,28 @@ def superellipse_curves(K=64, bump=True):
             y = y + 0.5 * np.exp(-((v - np.pi / 2) / 0.25) ** 2)
         out.append(np.stack([x, y, np.full(K, z)], axis=1))
     return np.stack(out)
+
+
+_VTK_PROBE = {}
+
+
+def require_vtk_rendering():
+    """Skip unless pyvista is installed and can render off screen on this machine.
+
+    The probe is a plain pyvista render (no pdeanim code), so a bug in pdeanim's VTK
+    backend fails its test instead of being mistaken for a missing OpenGL context.
+    """
+    pytest.importorskip("pyvista", reason="pyvista (optional 'vtk' extra) is not installed")
+    if "ok" not in _VTK_PROBE:
+        try:
+            import pyvista as pv
+
+            pl = pv.Plotter(off_screen=True, window_size=(32, 24))
+            pl.add_mesh(pv.Sphere())
+            pl.screenshot(return_img=True)
+            pl.close()
+            _VTK_PROBE["ok"], _VTK_PROBE["why"] = True, ""
+        except Exception as exc:  # no OpenGL context on this machine
+            _VTK_PROBE["ok"], _VTK_PROBE["why"] = False, str(exc)
+    if not _VTK_PROBE["ok"]:
+        pytest.skip(f"VTK could not render off-screen here: {_VTK_PROBE['why']}")

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import require_vtk_rendering
 
 from pdeanim.errors import PdeanimError
 from pdeanim.render import raster
@@ -351,10 +352,8 @@ def test_vtk_backend_matches_numpy_silhouette():
     v, f = icosphere(4)
     cam = look_at((0, 0, 4), (0, 0, 0), fov=40)
     a = covered(render(v, f, cam, 160, 120))
-    try:
-        b = covered(raster.render_vtk(v, f, cam, 160, 120))
-    except Exception as exc:  # no OpenGL context on this machine
-        pytest.skip(f"VTK could not render off-screen here: {exc}")
+    require_vtk_rendering()
+    b = covered(raster.render_vtk(v, f, cam, 160, 120))
     assert b.sum() == pytest.approx(a.sum(), rel=0.05)
     assert (a & b).sum() > 0.95 * a.sum()
 
@@ -363,17 +362,13 @@ def test_vtk_scene_reuses_its_pipeline_and_follows_the_points():
     pytest.importorskip("pyvista", reason="pyvista (optional 'vtk' extra) is not installed")
     v, f = icosphere(3)
     cam = look_at((0, 0, 4), (0, 0, 0), fov=40)
-    try:
-        with raster.VtkScene() as scene:
-            a = covered(scene.render(v, f, cam, 120, 90))
-            pipeline = scene._pl
-            b = covered(scene.render(v + [0.5, 0, 0], f, cam, 120, 90))  # same topology: points updated
-            assert scene._pl is pipeline
-            c = covered(scene.render(v + [0.5, 0, 0], f, cam, 120, 90, polylines=[v[5:10]]))
-            assert scene._pl is not pipeline  # a polyline appeared: rebuilt
-    except PdeanimError:
-        raise
-    except Exception as exc:  # no OpenGL context on this machine
-        pytest.skip(f"VTK could not render off-screen here: {exc}")
+    require_vtk_rendering()
+    with raster.VtkScene() as scene:
+        a = covered(scene.render(v, f, cam, 120, 90))
+        pipeline = scene._pl
+        b = covered(scene.render(v + [0.5, 0, 0], f, cam, 120, 90))  # same topology: points updated
+        assert scene._pl is pipeline
+        c = covered(scene.render(v + [0.5, 0, 0], f, cam, 120, 90, polylines=[v[5:10]]))
+        assert scene._pl is not pipeline  # a polyline appeared: rebuilt
     cols = lambda m: np.nonzero(m)[1].mean()  # noqa: E731
     assert cols(b) > cols(a) + 5 and abs(cols(c) - cols(b)) < 2

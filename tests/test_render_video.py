@@ -4,6 +4,7 @@ import io
 
 import numpy as np
 import pytest
+from conftest import require_vtk_rendering
 from PIL import Image
 
 from pdeanim.animation import Animation
@@ -194,11 +195,7 @@ def test_progress_line():
 def test_render_animation_vtk_backend(tmp_path):
     pytest.importorskip("pyvista", reason="pyvista (optional 'vtk' extra) is not installed")
     anim = tube_animation(F=4)
-    try:
-        render_animation(anim, tmp_path / "v.gif", width=64, height=48, backend="vtk", quiet=True)
-    except PdeanimError:
-        raise
-    except Exception as exc:  # no OpenGL context on this machine
-        pytest.skip(f"VTK could not render off-screen here: {exc}")
+    require_vtk_rendering()
+    render_animation(anim, tmp_path / "v.gif", width=64, height=48, backend="vtk", quiet=True)
     with Image.open(tmp_path / "v.gif") as im:
         assert im.n_frames == 4 and im.size == (64, 48)

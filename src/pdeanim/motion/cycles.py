@@ -32,7 +32,7 @@ from scipy.interpolate import CubicSpline
 
 from ..errors import PdeanimError
 from .bvh import Motion
-from .skeleton import matrix_to_quat, quat_conj, quat_exp, quat_log, quat_mul, quat_to_matrix, rotation_y
+from .skeleton import PoseSequenceFK, matrix_to_quat, quat_conj, quat_exp, quat_log, quat_mul, quat_to_matrix, rotation_y
 
 __all__ = ["estimate_period", "find_loop", "make_cycle", "extract_cycle", "MocapCycle", "pose_features"]
 
@@ -118,7 +118,7 @@ def _d_end(y, h):
 
 
 @dataclass
-class MocapCycle:
+class MocapCycle(PoseSequenceFK):
     """A closed cycle from motion capture, evaluated by periodic splines.
 
     Attributes
@@ -156,17 +156,6 @@ class MocapCycle:
         q = q / np.linalg.norm(q, axis=-1, keepdims=True)
         root = self._x(tau) + (k[:, None] + tau[:, None] / self.period) * self.forward_offset
         return {"rotations": quat_to_matrix(q), "root_translation": root}
-
-    def positions(self, times=None) -> np.ndarray:
-        """(N, J, 3) joint positions at the stored frames (or at ``times``)."""
-        return self.fk(times)[..., :3, 3]
-
-    def fk(self, times=None) -> np.ndarray:
-        """(N, J, 4, 4) global joint transforms at the stored frames (or at ``times``)."""
-        if times is None:
-            return self.skeleton.fk(self.rotations, self.root_translation)
-        e = self.evaluate(times)
-        return self.skeleton.fk(e["rotations"], e["root_translation"])
 
     def treadmill_velocity(self) -> np.ndarray:
         """(3,) velocity to add to in-place positions to get the world frame (ground at rest).

@@ -74,7 +74,7 @@ import numpy as np
 
 from ..errors import PdeanimError
 from .ik import IKHandle, solve_limb
-from .skeleton import LIMBS, Skeleton, human_skeleton, rotation_x, rotation_y, rotation_z
+from .skeleton import LIMBS, PoseSequenceFK, Skeleton, human_skeleton, rotation_x, rotation_y, rotation_z
 
 __all__ = ["GaitParams", "GaitCycle", "PRESETS", "GAITS", "gait_cycle", "paper_feet"]
 
@@ -247,7 +247,7 @@ def _foot_track(p, prm: GaitParams, foot):
 
 
 @dataclass
-class GaitCycle:
+class GaitCycle(PoseSequenceFK):
     """A gait cycle sampled at ``frames`` times ``t_k = k T / frames`` on [0, T).
 
     Attributes
@@ -293,17 +293,6 @@ class GaitCycle:
         if self.kind == "paper":
             return 4.0 * (self.params.L + self.params.LR) / self.period
         return self.params.speed
-
-    def positions(self, times=None) -> np.ndarray:
-        """(F, J, 3) joint positions at the stored frames (or at ``times``)."""
-        return self.fk(times)[..., :3, 3]
-
-    def fk(self, times=None) -> np.ndarray:
-        """(F, J, 4, 4) global joint transforms at the stored frames (or at ``times``)."""
-        if times is None:
-            return self.skeleton.fk(self.rotations, self.root_translation)
-        e = self.evaluate(times)
-        return self.skeleton.fk(e["rotations"], e["root_translation"])
 
     @property
     def metadata(self) -> dict:

@@ -534,3 +534,22 @@ def human_skeleton(height: float = 1.75) -> Skeleton:
         "r_forearm": JointLimit((-1.0, 0.0, 0.0), 0.0, np.deg2rad(145.0)),
     }
     return Skeleton(names, parents, offsets, lim)
+
+
+class PoseSequenceFK:
+    """Joint positions and transforms of a cycle that has ``skeleton``, ``rotations``,
+    ``root_translation`` (the stored frames) and ``evaluate(times)`` (any time).
+
+    Shared by procedural gait cycles and motion-capture cycles.
+    """
+
+    def positions(self, times=None) -> np.ndarray:
+        """(F, J, 3) joint positions at the stored frames (or at ``times``)."""
+        return self.fk(times)[..., :3, 3]
+
+    def fk(self, times=None) -> np.ndarray:
+        """(F, J, 4, 4) global joint transforms at the stored frames (or at ``times``)."""
+        if times is None:
+            return self.skeleton.fk(self.rotations, self.root_translation)
+        e = self.evaluate(times)
+        return self.skeleton.fk(e["rotations"], e["root_translation"])

@@ -575,6 +575,24 @@ def _camera_for(camera, points, width, height):
     return camera
 
 
+def _prepare(what, vertices, faces, camera, width, height, color, background, lights, shading, supersample,
+             polylines, meshes, light):
+    """Checks and scene set-up shared by the numpy and VTK renderers.
+
+    Returns (lights, background rgb, V, F, per-vertex colours, polylines, camera).
+    """
+    _check_size(width, height, supersample)
+    if shading not in ("smooth", "flat"):
+        raise PdeanimError(f"{what}: unknown shading {shading!r}; valid: smooth, flat")
+    if light is not None:
+        lights = [(light, 0.85)]
+    bg = _rgb(background, "background")
+    V, F, C = _scene(vertices, faces, color, meshes)
+    lines = [_as_polyline(p, k) for k, p in enumerate(polylines or ())]
+    allpts = np.concatenate([V] + [ln.points for ln in lines]) if lines else V
+    return lights, bg, V, F, C, lines, _camera_for(camera, allpts, width, height)
+
+
 def render(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_COLOR, background=(1.0, 1.0, 1.0),
            lights=DEFAULT_LIGHTS, ambient=0.22, specular=0.25, shininess=40.0, shading="smooth",
            supersample=1, polylines=None, meshes=None, edges=False, edge_color=(0.2, 0.2, 0.25),
@@ -634,16 +652,8 @@ def render(vertices, faces, camera=None, width=640, height=480, color=DEFAULT_CO
     Triangles with a vertex behind the camera are skipped, not clipped; frame
     the scene with :func:`fit_camera` and this never happens.
     """
-    _check_size(width, height, supersample)
-    if shading not in ("smooth", "flat"):
-        raise PdeanimError(f"render: unknown shading {shading!r}; valid: smooth, flat")
-    if light is not None:
-        lights = [(light, 0.85)]
-    bg = _rgb(background, "background")
-    V, F, C = _scene(vertices, faces, color, meshes)
-    lines = [_as_polyline(p, k) for k, p in enumerate(polylines or ())]
-    allpts = np.concatenate([V] + [ln.points for ln in lines]) if lines else V
-    cam = _camera_for(camera, allpts, width, height)
+    lights, bg, V, F, C, lines, cam = _prepare("render", vertices, faces, camera, width, height, color, background,
+                                               lights, shading, supersample, polylines, meshes, light)
 
     ss = int(supersample)
     W, H = width * ss, height * ss
@@ -779,16 +789,8 @@ class VtkScene:
                shading="smooth", supersample=1, polylines=None, meshes=None, edges=False,
                edge_color=(0.2, 0.2, 0.25), line_bias=0.01, light=None, cull_backfaces=False) -> np.ndarray:
         """Same parameters and result as :func:`render`."""
-        _check_size(width, height, supersample)
-        if shading not in ("smooth", "flat"):
-            raise PdeanimError(f"render_vtk: unknown shading {shading!r}; valid: smooth, flat")
-        if light is not None:
-            lights = [(light, 0.85)]
-        bg = _rgb(background, "background")
-        V, F, C = _scene(vertices, faces, color, meshes)
-        lines = [_as_polyline(p, k) for k, p in enumerate(polylines or ())]
-        allpts = np.concatenate([V] + [ln.points for ln in lines]) if lines else V
-        cam = _camera_for(camera, allpts, width, height)
+        lights, bg, V, F, C, lines, cam = _prepare("render_vtk", vertices, faces, camera, width, height, color,
+                                                   background, lights, shading, supersample, polylines, meshes, light)
         rgb = np.clip(np.rint(C * 255), 0, 255).astype(np.uint8)
         line_pts = [np.concatenate([ln.points, ln.points[:1]]) if ln.closed and len(ln.points) > 2 else ln.points
                     for ln in lines]
@@ -811,6 +813,7 @@ class VtkScene:
         pl.camera.up = tuple(cam.basis()[1])
         pl.camera.view_angle = cam.fov
         d = float(np.linalg.norm(np.subtract(cam.eye, cam.target)))
+        allpts = np.concatenate([V] + [ln.points for ln in lines]) if lines else V
         ext = float(np.ptp(allpts, axis=0).max()) if len(allpts) else 1.0
         pl.camera.clipping_range = (max(d - 2 * ext, d * 1e-3), d + 2 * ext)
         pl.render()  # screenshot() alone may return the last image after only the points changed
