@@ -10,7 +10,6 @@ test is skipped, with the reason, when that Python is absent or cannot import bp
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -200,11 +199,6 @@ def test_bad_inputs_exit_2_with_a_reason(blender, synthetic, tmp_path):
     assert rc == 2 and "junk.glb" in out
 
 
-def _swim_cli_available() -> bool:
-    return importlib.util.find_spec("pdeanim.cli.swim") is not None
-
-
-@pytest.mark.skipif(not _swim_cli_available(), reason="pdeanim swim (src/pdeanim/cli/swim.py) is not written yet")
 @pytest.mark.parametrize("species, extra, exts", [
     ("eel", [], (".glb", ".pc2", ".npz")),                   # lateral bending (X-Z plane)
     ("dolphin", ["--model", "paper"], (".glb", ".npz")),      # dorso-ventral bending (Y-Z plane)
@@ -233,8 +227,6 @@ def test_pdeanim_swim_output_in_blender(blender, tmp_path, species, extra, exts)
     assert g["blender_vertices"] == anim.n_vertices
 
 
-@pytest.mark.skipif(importlib.util.find_spec("pdeanim.cli.walk") is None,
-                    reason="pdeanim walk (src/pdeanim/cli/walk.py) is not written yet")
 def test_pdeanim_walk_output_in_blender(blender, tmp_path):
     # a walker (metres, walks forward along +Z, fps = frames / period: not an integer)
     cmd = [sys.executable, "-m", "pdeanim", "walk", "--frames", "12", "--grid", "11x11", "--quiet"]

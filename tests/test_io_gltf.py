@@ -377,7 +377,7 @@ def test_skeleton_adapter_matches_fk_convention(tmp_path, as_quat):
 
 
 def test_skeleton_adapter_with_motion_skeleton(tmp_path):
-    sk_mod = pytest.importorskip("pdeanim.motion.skeleton", reason="pdeanim.motion.skeleton not available")
+    from pdeanim.motion import skeleton as sk_mod
     sk = sk_mod.Skeleton(**{k: getattr(_chain_skeleton(), k) for k in ("names", "parents", "offsets")})
     rig = _bar_rig()
     R, root = _skeleton_motion()
@@ -403,7 +403,7 @@ def test_skeleton_adapter_with_motion_skeleton(tmp_path):
 
 
 def test_human_skeleton_glb_is_validator_clean(tmp_path, validator):
-    sk_mod = pytest.importorskip("pdeanim.motion.skeleton", reason="pdeanim.motion.skeleton not available")
+    from pdeanim.motion import skeleton as sk_mod
     sk = sk_mod.human_skeleton()
     J = sk.n_joints
     rest = sk.rest_positions()

@@ -98,13 +98,10 @@ def test_bad_inputs(tmp_path, capsys):
 
 
 def test_glb_input_gives_a_clear_answer(tmp_path, capsys):
-    # Either the glTF reader is missing (say so) or it rejects this non-glTF file; never a traceback.
+    # the glTF reader rejects this non-glTF file with a clear message, never a traceback
     bogus = tmp_path / "x.glb"
     bogus.write_bytes(b"not a glb")
-    try:
-        code = main(["render", str(bogus), "-o", str(tmp_path / "p.gif")])
-    except Exception as exc:  # the reader's own problem, reported by its tests, not ours
-        pytest.skip(f"pdeanim.io.gltf.read_glb_animation raised {type(exc).__name__} on a bogus file")
+    code = main(["render", str(bogus), "-o", str(tmp_path / "p.gif")])
     assert code == 2
     err = capsys.readouterr().err
     assert "x.glb" in err and "Traceback" not in err
@@ -113,9 +110,8 @@ def test_glb_input_gives_a_clear_answer(tmp_path, capsys):
 def test_glb_round_trip_renders_the_unique_frames(tmp_path):
     import imageio.v3 as iio
 
-    gltf = pytest.importorskip("pdeanim.io.gltf", reason="the glTF module is not in this checkout")
-    if not hasattr(gltf, "write_morph_glb"):
-        pytest.skip("pdeanim.io.gltf has no write_morph_glb")
+    from pdeanim.io import gltf
+
     glb = tmp_path / "a.glb"
     gltf.write_morph_glb(glb, small_animation(F=6))
     out = tmp_path / "a.mp4"

@@ -74,7 +74,7 @@ def test_transfer_keeps_the_mesh_frame0_exact_and_its_volume(fitted, method):
 @pytest.mark.parametrize("species", ["tropical", "trout"])
 def test_swim_by_transfer_with_the_swim_model(fitted, species):
     """The fish engineer's swim of the fitted body, carried back from its straight rest pose."""
-    swim = pytest.importorskip("pdeanim.motion.swim")
+    from pdeanim.motion import swim
     name, fit, _ = fitted
     rig = swim.FishRig(species, None, body=fit.curve_set.body())
     X, _ = rig.frames()
