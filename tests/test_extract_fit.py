@@ -19,10 +19,11 @@ BLUB = DATA / "blub.obj"
 BLUB_LOW = DATA / "blub_low.obj"
 needs_blub = pytest.mark.skipif(not BLUB.exists(), reason=f"Blub test meshes not found in {DATA}")
 
-# Fit errors reached with the defaults (25 sections x 40 points, a = 0.5), in units of body length L,
-# mesh vertices -> PDE surface (mean, p95, max); surface -> mesh in the test output:
-#   blub.obj      0.0054  0.0198  0.058
-#   blub_low.obj  0.0067  0.0261  0.080
+# Fit errors reached with the defaults (25 sections x 40 points, a = 0.5, smoothness penalties
+# 0.004 / 0.01), in units of body length L, mesh vertices -> PDE surface (mean, p95, max); surface -> mesh
+# in the test output:
+#   blub.obj      0.0053  0.0216  0.060   (plain least squares: 0.0054  0.0198  0.058)
+#   blub_low.obj  0.0066  0.0269  0.081   (plain least squares: 0.0067  0.0261  0.080)
 FIT_BOUNDS = {"blub.obj": (0.006, 0.022, 0.065), "blub_low.obj": (0.0075, 0.029, 0.09)}
 
 
@@ -45,6 +46,36 @@ def test_blub_fits_with_a_small_error(name):
     # collapsed ends at the snout and the tail; snout at z = 0, tail at z = -1 (model units)
     assert np.ptp(res.curves[0], axis=0).max() == 0 and np.ptp(res.curves[-1], axis=0).max() == 0
     assert abs(res.curves[0][0, 2]) < 0.01 and abs(res.curves[-1][0, 2] + 1) < 0.01
+
+
+def normal_turning_along_u(curves, smoothing=0.5, grid=(41, 41)):
+    """Roughness figure of a fitted chain: the total turning (radians) of the PDE surface normal
+    along the body (u), averaged over the v columns. A smooth fish turns its normal by a few
+    radians snout to tail; every ripple along the body adds to it."""
+    from pdeanim.pde.body import PDEBody
+
+    G = PDEBody.from_curves(curves, order=4, smoothing=smoothing, scale=3.0).stacked_grid(grid)[2:-2]
+    gu = np.gradient(G, axis=0)
+    gv = (np.roll(G, -1, axis=1) - np.roll(G, 1, axis=1)) / 2
+    nrm = np.cross(gu, gv)
+    nrm /= np.linalg.norm(nrm, axis=2, keepdims=True)
+    return float(np.arccos(np.clip((nrm[1:] * nrm[:-1]).sum(-1), -1, 1)).sum(0).mean())
+
+
+@needs_blub
+def test_smoothness_penalties_calm_the_ripples_along_the_body():
+    # blub_low, normal turning along u: plain least squares 13.4 rad, with the default penalties 11.5
+    # (mesh -> surface mean 0.0067 -> 0.0066 L, p95 0.0261 -> 0.0269 L, max 0.0795 -> 0.0807 L)
+    smooth = fit_mesh(BLUB_LOW, report=False)
+    plain = fit_mesh(BLUB_LOW, report=False, smooth_chain=0.0, smooth_v=0.0)
+    r_smooth, r_plain = normal_turning_along_u(smooth.curves), normal_turning_along_u(plain.curves)
+    print("normal turning along u: plain", round(r_plain, 2), "smoothed", round(r_smooth, 2))
+    assert r_smooth < 12.2 < r_plain
+    # the joints are still the sections on the mesh: only the control curves move
+    assert np.allclose(smooth.curves[::3], plain.curves[::3])
+    # and the control curves zig-zag less along the chain
+    d2 = [np.linalg.norm(c[2:] - 2 * c[1:-1] + c[:-2], axis=2).mean() for c in (smooth.curves, plain.curves)]
+    assert d2[0] < 0.9 * d2[1]
 
 
 @needs_blub
@@ -197,6 +228,10 @@ def test_more_input_errors():
         fit_mesh(sphere, K=4)
     with pytest.raises(PdeanimError, match="chain fit"):
         chain_from_sections(np.zeros((7, 8, 3)), fit="bezier")
+    with pytest.raises(PdeanimError, match="smooth_chain must be a finite weight"):
+        chain_from_sections(np.zeros((7, 8, 3)), smooth_chain=-1.0)
+    with pytest.raises(PdeanimError, match="smooth_v must be a finite weight"):
+        chain_from_sections(np.zeros((7, 8, 3)), smooth_v=float("nan"))
     with pytest.raises(PdeanimError, match="shape \\(V, 3\\)"):
         validate_mesh(np.zeros((5, 2)), sphere.faces)
     with pytest.raises(PdeanimError, match="refers to vertex"):

@@ -17,7 +17,11 @@ How the curves are made (see :mod:`pdeanim.extract.sections` for the geometry):
   tangents T are fitted by least squares so that the C1 piecewise-cubic loft
   passes as close as possible to the intermediate sections (see
   :func:`chain_from_sections`); with the order-4 rule ``X_u = 3 (P1 − P0)``
-  the PDE surface takes those tangents at every joint.
+  the PDE surface takes those tangents at every joint. The least squares
+  carries small second-difference penalties on the curves along the chain
+  and on the control offsets along v (``smooth_chain``, ``smooth_v``): the
+  plain solve makes the control curves zig-zag after every fin splice in
+  the intermediate sections, and the surface ripples along the body.
 
 Fins are **captured inside the sections**: a fin joined to the body surface
 is part of the body's cross-section loops (the loop runs up one side of the
@@ -47,6 +51,8 @@ FIN_MODES = ("sections", "drop")
 DEFAULT_PATCHES = 8
 DEFAULT_K = 40
 DEFAULT_SMOOTHING = 0.5
+DEFAULT_SMOOTH_CHAIN = 0.004
+DEFAULT_SMOOTH_V = 0.01
 
 
 @dataclass
@@ -122,7 +128,19 @@ def check_sections(sections) -> int:
     return n
 
 
-def chain_from_sections(sections, fit="lsq", reg=1e-3) -> np.ndarray:
+def _second_difference(m, periodic=False):
+    """(m, m) periodic or (m − 2, m) open second-difference matrix."""
+    if periodic:
+        I = np.eye(m)
+        return np.roll(I, -1, axis=1) - 2 * I + np.roll(I, 1, axis=1)
+    D = np.zeros((max(m - 2, 0), m))
+    for i in range(m - 2):
+        D[i, i:i + 3] = (1.0, -2.0, 1.0)
+    return D
+
+
+def chain_from_sections(sections, fit="lsq", reg=1e-3, smooth_chain=DEFAULT_SMOOTH_CHAIN,
+                        smooth_v=DEFAULT_SMOOTH_V) -> np.ndarray:
     """Hermite control curves of a C1 piecewise cubic through n = 3p + 1 sections.
 
     Parameters
@@ -134,12 +152,24 @@ def chain_from_sections(sections, fit="lsq", reg=1e-3) -> np.ndarray:
         curves T_k at the joints are chosen by least squares so that the
         piecewise cubic Hermite loft passes as close as possible to the two
         intermediate sections of every patch (at u = 1/3 and 2/3), C1 at the
-        joints by construction. 'spline': tangents from a not-a-knot cubic
-        spline through all sections (smoother, misses short features such as
-        a fin lying between joints).
+        joints by construction, with the smoothness penalties below.
+        'spline': tangents from a not-a-knot cubic spline through all sections
+        (smoother, misses short features such as a fin lying between joints).
     reg : float
         Tikhonov weight pulling the tangents towards the spline's (keeps the
         least squares well posed at collapsed ends).
+    smooth_chain : float
+        Weight (relative to the data term, both in units of length) of the
+        squared second difference of the n curves along the chain,
+        ``c_{i+1} − 2 c_i + c_{i−1}`` at every point j. Without it the
+        tangents chase every wiggle of the intermediate sections (fin
+        splices) and the control curves zig-zag, which the PDE surface shows
+        as ripples along the body.
+    smooth_v : float
+        Weight of the squared periodic second difference along v of the
+        control offsets T_k / 3 (the control curves may be as detailed as
+        the sections they start from, but their offsets from them vary
+        smoothly round the loop).
 
     Returns
     -------
@@ -149,6 +179,10 @@ def chain_from_sections(sections, fit="lsq", reg=1e-3) -> np.ndarray:
     """
     from scipy.interpolate import CubicSpline
 
+    for name, w in (("smooth_chain", smooth_chain), ("smooth_v", smooth_v)):
+        if not (np.isfinite(w) and w >= 0):
+            raise PdeanimError(f"chain fit: {name} must be a finite weight >= 0 (0 = no penalty, default "
+                               f"{DEFAULT_SMOOTH_CHAIN if name == 'smooth_chain' else DEFAULT_SMOOTH_V}), got {w!r}")
     sections = np.asarray(sections, dtype=float)
     n, K, _ = sections.shape
     p = (n - 1) // 3
@@ -169,12 +203,27 @@ def chain_from_sections(sections, fit="lsq", reg=1e-3) -> np.ndarray:
                 row[k + 1] = h11
                 rows.append(row)
                 rhs.append(sections[3 * k + j] - h00 * P[k] - h01 * P[k + 1])
-        A = np.array(rows)
-        Bm = np.array(rhs).reshape(len(rows), -1)
-        lam = reg * np.eye(p + 1)
-        A2 = np.vstack([A, lam])
-        B2 = np.vstack([Bm, lam @ T_spline.reshape(p + 1, -1)])
-        T = np.linalg.lstsq(A2, B2, rcond=None)[0].reshape(p + 1, K, 3)
+        A = np.array(rows)                                  # (2p, p+1)
+        Bm = np.array(rhs).reshape(len(rows), -1)           # (2p, K*3)
+        # chain curves c = S + E T (per point and coordinate): c_3k = P_k, c_3k+1 = P_k + T_k/3, ...
+        S = np.zeros((n, K, 3))
+        S[::3] = P
+        S[1::3] = P[:-1]
+        S[2::3] = P[1:]
+        E = np.zeros((n, p + 1))
+        E[1::3, :-1] += np.eye(p) / 3.0
+        E[2::3, 1:] -= np.eye(p) / 3.0
+        Dc = _second_difference(n)
+        # normal equations of  |A T − B|² + sc |Dc (S + E T)|² + sv |T Dv^T / 3|² + reg² |T − T_spline|²,
+        # T as (p+1, K) per coordinate; the v term couples points, so solve on vec(T) ((p+1) K unknowns)
+        DcE = Dc @ E
+        Dv = _second_difference(K, periodic=True)
+        Ik = np.eye(K)
+        M = np.kron(A.T @ A + smooth_chain * DcE.T @ DcE + reg ** 2 * np.eye(p + 1), Ik)
+        M += np.kron(np.eye(p + 1), smooth_v / 9.0 * Dv.T @ Dv)
+        R = (A.T @ Bm).reshape(p + 1, K, 3) - smooth_chain * np.einsum("ck,cjx->kjx", DcE, np.einsum(
+            "ic,cjx->ijx", Dc, S)) + reg ** 2 * T_spline
+        T = np.linalg.solve(M, R.reshape((p + 1) * K, 3)).reshape(p + 1, K, 3)
     elif fit == "spline":
         T = T_spline
     else:
@@ -204,8 +253,8 @@ def pde_surface(curves, smoothing=DEFAULT_SMOOTHING, grid=(41, 41), modes=None, 
 
 def fit_mesh(mesh_or_path, sections=None, K=DEFAULT_K, axis=None, up=None, flip=None,
              smoothing=DEFAULT_SMOOTHING, modes=None, adapt=1.0, angle_weight=0.5,
-             fins="sections", chain_fit="lsq", grid=(41, 41), normalize=True, report=True,
-             progress=False) -> FitResult:
+             fins="sections", chain_fit="lsq", smooth_chain=DEFAULT_SMOOTH_CHAIN, smooth_v=DEFAULT_SMOOTH_V,
+             grid=(41, 41), normalize=True, report=True, progress=False) -> FitResult:
     """Fit a chain of PDE patches to a mesh.
 
     Parameters
@@ -236,6 +285,9 @@ def fit_mesh(mesh_or_path, sections=None, K=DEFAULT_K, axis=None, up=None, flip=
         fins are captured inside the sections. 'drop': the main loop only.
     chain_fit : 'lsq' or 'spline'
         How the control curves are chosen (:func:`chain_from_sections`).
+    smooth_chain, smooth_v : float
+        Smoothness penalties of the 'lsq' control curves along the chain and
+        along v (:func:`chain_from_sections`); 0, 0 is the plain least squares.
     grid : (NU, NV)
         PDE grid for the fit report (default 41 x 41 per patch).
     normalize : bool
@@ -320,14 +372,15 @@ def fit_mesh(mesh_or_path, sections=None, K=DEFAULT_K, axis=None, up=None, flip=
             a, b = good[max(j - 1, 0)], good[min(j, len(good) - 1)]
             w = 0.0 if a == b else (st[i] - st[a]) / (st[b] - st[a])
             secs[i] = (1 - w) * secs[a] + w * secs[b]
-    chain = chain_from_sections(secs, fit=chain_fit)
+    chain = chain_from_sections(secs, fit=chain_fit, smooth_chain=smooth_chain, smooth_v=smooth_v)
     curve_set = make_curve_set(chain, smoothing, modes, units="model" if normalize else "mesh")
     _progress(f"fit: {n} sections x {K} points ({len(missing)} filled) in {time.perf_counter() - t0:.2f} s", progress)
 
     body_mask = np.zeros(mesh.n_vertices, bool)
     body_mask[W.part[W.index] == 0] = True
     opts = {"sections": n, "K": K, "fins": fins, "smoothing": smoothing, "modes": modes, "adapt": adapt,
-            "angle_weight": angle_weight, "grid": list(grid), "normalize": normalize}
+            "angle_weight": angle_weight, "chain_fit": chain_fit,
+            "smooth_chain": smooth_chain, "smooth_v": smooth_v, "grid": list(grid), "normalize": normalize}
     rep = {
         "mesh": name,
         "vertices": int(mesh.n_vertices),
