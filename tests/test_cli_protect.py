@@ -35,3 +35,26 @@ def test_swim_mesh_point_cache_keeps_the_input_mesh(tmp_path, monkeypatch, capsy
     assert main(["swim", "--mesh", "fish.obj", "-o", "fish.pc2", "--force", "--quiet", "--frames", "8"]) == 2
     assert "would replace the input" in capsys.readouterr().err
     assert hashlib.md5(mesh.read_bytes()).hexdigest() == before
+
+
+def test_walk_mesh_units(tmp_path, monkeypatch, capsys):
+    suit = DATA / "human" / "male_elegantsuit01.obj"
+    if not suit.exists():
+        pytest.skip(f"test data {suit} is not available")
+    lines = []
+    for line in suit.read_text().splitlines():  # the suit in centimetres
+        if line.startswith("v "):
+            x = line.split()
+            line = "v " + " ".join(str(float(c) * 10) for c in x[1:4])
+        lines.append(line)
+    cm = tmp_path / "suit_cm.obj"
+    cm.write_text("\n".join(lines))
+    monkeypatch.chdir(tmp_path)
+    common = ["walk", "--mesh", "suit_cm.obj", "--frames", "8", "--quiet", "--force"]
+    assert main(common + ["-o", "a.npz"]) == 2
+    assert "--mesh-units" in capsys.readouterr().err and not (tmp_path / "a.npz").exists()
+    assert main(common + ["--mesh-units", "cm", "-o", "b.npz"]) == 0
+    from pdeanim.io.npz import load_animation
+
+    b = load_animation(tmp_path / "b.npz")
+    assert b.n_vertices == 7613 and 1.0 < np.ptp(b.frames[0][:, 1]) < 2.0  # a person-sized suit, in metres

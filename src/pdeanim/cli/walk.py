@@ -68,6 +68,9 @@ def add_parser(sub, name, help_text):
                         "with default.mhskel and default_weights.mhw beside it")
     p.add_argument("--mesh", metavar="TARGET", default=None,
                    help="carry the motion onto this mesh (.obj), e.g. the MakeHuman body or a suit")
+    p.add_argument("--mesh-units", type=_Choice("units", ("auto", "m", "dm", "cm", "mm", "in")), default="auto",
+                   help="units of TARGET's coordinates (default auto: decimetres when taller than 5 units, as "
+                        "MakeHuman assets, else metres)")
     p.add_argument("--frames", type=positive_int, default=None,
                    help=f"frames per cycle (default {DEFAULT_FRAMES}, or --fps times the cycle's period)")
     p.add_argument("--fps", type=positive_float, default=None,
@@ -180,11 +183,19 @@ def summary_line(m):
             f"closure {max(m['closure'].values()):.1e}")
 
 
-def transfer_to_mesh(anim, body, target_path, quiet=True):
-    """Carry the PDE body's animation onto the mesh in ``target_path`` (bound at the rest pose)."""
+MESH_UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+
+
+def transfer_to_mesh(anim, body, target_path, quiet=True, mesh_units="auto"):
+    """Carry the PDE body's animation onto the mesh in ``target_path`` (bound at the rest pose).
+
+    ``mesh_units`` is the unit of the file's coordinates (``MESH_UNITS``), or ``auto``:
+    decimetres when the mesh is taller than 5 units (MakeHuman's), metres otherwise.
+    """
     import numpy as np
 
     from ..animation import Animation
+    from ..errors import PdeanimError
     from ..extract.load import load_mesh
     from ..transfer import bind_closest
 
@@ -192,9 +203,15 @@ def transfer_to_mesh(anim, body, target_path, quiet=True):
     verts = np.asarray(tgt.vertices, float)
     faces = np.asarray(tgt.faces, np.int64)
     units = "m"
-    if verts[:, 1].max() - verts[:, 1].min() > 5.0:  # MakeHuman meshes are decimetres on disk
-        verts = verts * 0.1
-        units = "m (converted from dm)"
+    if mesh_units == "auto":
+        mesh_units = "dm" if verts[:, 1].max() - verts[:, 1].min() > 5.0 else "m"  # MakeHuman: decimetres
+    if mesh_units != "m":
+        verts = verts * MESH_UNITS[mesh_units]
+        units = f"m (converted from {mesh_units})"
+    height = float(np.ptp(verts[:, 1]))
+    if not 0.3 <= height <= 3.0:
+        raise PdeanimError(f"--mesh {target_path}: read as {mesh_units} the mesh is {height:.3g} m tall, not a person; "
+                           f"give its units with --mesh-units ({', '.join(MESH_UNITS)})")
     # on the floor like the body: a MakeHuman asset moves with its base mesh, anything else stands on y = 0
     lift = body.metadata.get("floor_offset_m")
     if lift is None or units == "m":
@@ -294,7 +311,8 @@ def run(args) -> int:
                          "forward_offset_m": anim.metadata["forward_offset_m"], "floor_y": 0.0}}
     out_anim = anim
     if args.mesh:
-        out_anim, binding, tverts = transfer_to_mesh(anim, body, args.mesh, quiet=args.quiet)
+        out_anim, binding, tverts = transfer_to_mesh(anim, body, args.mesh, quiet=args.quiet,
+                                                     mesh_units=args.mesh_units)
         _say(args, f"carried onto {args.mesh}: {len(tverts)} vertices, bind distance mean "
                    f"{1000 * binding.distance.mean():.1f} mm")
         extras = {"walker": {k: v for k, v in extras["walker"].items() if k != "sole_vertices"}}
