@@ -158,7 +158,11 @@ def _mesh_swim(args, options):
     if args.length:
         # the mesh keeps its own units; --length rescales them so the fitted body is that long
         factor = args.length / float(anim.fit.report.get("length", 1.0) or 1.0) if isinstance(anim.fit.report, dict) else 1.0
+        rig, fit = anim.rig, anim.fit
         anim = anim.scaled(factor)
+        anim.rig, anim.fit = rig, fit
+        anim.metadata["units"] = "m (the mesh scaled so the fitted body is --length long; its own axes)"
+        anim.metadata["body_length_m"] = args.length
     written = write_animation(args.output, anim, force=args.force, protect=(args.mesh,))
     written += _figures(args, anim, anim.rig.plane, what=f" motion on {Path(args.mesh).name}")
     m = anim.metadata["metrics"]
