@@ -17,6 +17,18 @@ def grid(text: str) -> tuple[int, int]:
     return nu, nv
 
 
+class Choice:
+    """argparse type that names every valid value in its error."""
+
+    def __init__(self, what, valid, plural=None):
+        self.what, self.valid, self.plural = what, valid, plural or what + "s"
+
+    def __call__(self, text):
+        if text not in self.valid:
+            raise argparse.ArgumentTypeError(f"unknown {self.what} {text!r}; valid {self.plural}: {', '.join(self.valid)}")
+        return text
+
+
 def positive_float(text: str) -> float:
     try:
         value = float(text)

@@ -18,24 +18,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ._common import add_force, grid, positive_float, positive_int
+from ._common import Choice, add_force, grid, positive_float, positive_int
 
 SPECIES = ("eel", "trout", "tropical", "shark", "dolphin")
 MODELS = ("travelling", "paper")
 LOOPS = ("round", "extend", "error")
 DEFAULT_SPECIES = "trout"
-
-
-class _Choice:
-    """argparse type that names every valid value in its error."""
-
-    def __init__(self, what, valid, plural=None):
-        self.what, self.valid, self.plural = what, valid, plural or what + "s"
-
-    def __call__(self, text):
-        if text not in self.valid:
-            raise argparse.ArgumentTypeError(f"unknown {self.what} {text!r}; valid {self.plural}: {', '.join(self.valid)}")
-        return text
 
 
 def _fraction(text):
@@ -57,9 +45,9 @@ def add_parser(sub, name, help_text):
                "with u = 2π along the PDE spine and Ω in units of spine_length/2π. "
                "Lengths are fractions of the body length L (model units, L = 1; --length scales the export).")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file (format from its extension)")
-    p.add_argument("--species", type=_Choice("species", SPECIES, "species"), default=DEFAULT_SPECIES,
+    p.add_argument("--species", type=Choice("species", SPECIES, "species"), default=DEFAULT_SPECIES,
                    help=f"built-in fish: {', '.join(SPECIES)} (default {DEFAULT_SPECIES})")
-    p.add_argument("--model", type=_Choice("model", MODELS), default="travelling",
+    p.add_argument("--model", type=Choice("model", MODELS), default="travelling",
                    help="travelling (default) or paper (Eq. 11 with Table 1)")
     p.add_argument("--mesh", metavar="FISH.obj", default=None,
                    help="swim your own fish mesh (fit a PDE body to it, swim, carry the motion back)")
@@ -71,7 +59,7 @@ def add_parser(sub, name, help_text):
     p.add_argument("--fps", type=positive_float, default=24.0, help="frames per second (default 24); T = frames/fps")
     p.add_argument("--grid", type=grid, default=(41, 41), metavar="NUxNV",
                    help="grid per patch, NU x NV counting the seam column (default 41x41)")
-    p.add_argument("--loop", type=_Choice("loop policy", LOOPS, "policies"), default="round",
+    p.add_argument("--loop", type=Choice("loop policy", LOOPS, "policies"), default="round",
                    help="when a frequency makes no whole number of cycles in T: round it to the nearest that does "
                         "(default), extend the loop, or error")
     p.add_argument("--length", type=positive_float, default=None, metavar="METRES",

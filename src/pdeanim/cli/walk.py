@@ -22,29 +22,16 @@ Choices documented here:
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-from ._common import add_force, grid, positive_float, positive_int
+from ._common import Choice, add_force, grid, positive_float, positive_int
 
 GAITS = ("walk", "run", "paper")
 SKINNINGS = ("lbs", "dqs")
 BODIES = ("mannequin",)
 DEFAULT_FRAMES = 48
 DEFAULT_GRID = (21, 41)
-
-
-class _Choice:
-    """argparse type that names every valid value in its error."""
-
-    def __init__(self, what, valid):
-        self.what, self.valid = what, valid
-
-    def __call__(self, text):
-        if text not in self.valid:
-            raise argparse.ArgumentTypeError(f"unknown {self.what} {text!r}; valid {self.what}s: {', '.join(self.valid)}")
-        return text
 
 
 def add_parser(sub, name, help_text):
@@ -55,7 +42,7 @@ def add_parser(sub, name, help_text):
                     "regenerated from them each frame. Output format from the extension: "
                     ".glb .gltf .pc2 .mdd .usda .usdc .npz or FOLDER/ (OBJ sequence).")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file (format from its extension)")
-    p.add_argument("--gait", type=_Choice("gait", GAITS), default="walk",
+    p.add_argument("--gait", type=Choice("gait", GAITS), default="walk",
                    help="procedural gait: walk (default), run, or paper (Eqs. 9-10 verbatim)")
     p.add_argument("--bvh", metavar="FILE", default=None,
                    help="use a cycle extracted from this BVH clip instead of a procedural gait (CMU units)")
@@ -68,7 +55,7 @@ def add_parser(sub, name, help_text):
                         "with default.mhskel and default_weights.mhw beside it")
     p.add_argument("--mesh", metavar="TARGET", default=None,
                    help="carry the motion onto this mesh (.obj), e.g. the MakeHuman body or a suit")
-    p.add_argument("--mesh-units", type=_Choice("units", ("auto", "m", "dm", "cm", "mm", "in")), default="auto",
+    p.add_argument("--mesh-units", type=Choice("units", ("auto", "m", "dm", "cm", "mm", "in")), default="auto",
                    help="units of TARGET's coordinates (default auto: decimetres when taller than 5 units, as "
                         "MakeHuman assets, else metres)")
     p.add_argument("--frames", type=positive_int, default=None,
@@ -76,7 +63,7 @@ def add_parser(sub, name, help_text):
     p.add_argument("--fps", type=positive_float, default=None,
                    help="frames per second (default frames / period; with --frames too, the gait's "
                         "cadence is set so that the period is frames / fps)")
-    p.add_argument("--skinning", type=_Choice("skinning", SKINNINGS), default="lbs",
+    p.add_argument("--skinning", type=Choice("skinning", SKINNINGS), default="lbs",
                    help="how the skeleton moves the curves: lbs (linear blend, default) or dqs (dual quaternion)")
     p.add_argument("--grid", type=grid, default=DEFAULT_GRID, metavar="NUxNV",
                    help=f"PDE grid per patch written out (default {DEFAULT_GRID[0]}x{DEFAULT_GRID[1]}; "
